@@ -30,7 +30,7 @@ else
 HOST_SRCS := $(filter-out host/landmarks_dlib.cpp,$(HOST_SRCS))
 endif
 CPPFLAGS  += $(call pkg_cflags,$(HOST_PKGS))
-HOST_LIBS := $(call pkg_libs,$(HOST_PKGS)) -lstdc++
+HOST_LIBS := $(call pkg_libs,$(HOST_PKGS)) -lcholmod -lstdc++
 LIBHOST   := $(BUILDDIR)/libhost.a
 
 $(LIBHOST): $(call obj,$(HOST_SRCS))

@@ -8,7 +8,7 @@
 
 #include <stdint.h>
 
-#define LINALG_MAX_N 16
+#define LINALG_MAX_N 24
 
 /* Solves the symmetric positive definite system A x = b (n x n, n <=
  * LINALG_MAX_N) by Cholesky; A and b are not modified. Returns 0, -EINVAL for

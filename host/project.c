@@ -52,8 +52,27 @@ int project_cylinder_init(struct project *p, const struct scan_meta *meta,
 	else
 		p->height0_mm = meta->row0_height_mm -
 				0.5 * meta->rows * meta->mm_per_row;
+	if (isfinite(meta->camera.radius_mm) && meta->camera.radius_mm > 0 &&
+	    isfinite(meta->camera.height_mm) && meta->camera.height_mm > 0) {
+		p->cam_radius_mm = meta->camera.radius_mm;
+		p->cam_height_mm = meta->camera.height_mm;
+	}
 	p->xc = (p->yaw_deg - p->start_deg) / p->deg_per_column;
 	return 0;
+}
+
+/* The axis height at which the station camera sees height h_mm at radius
+ * r_mm (identity for the orthographic cylinder). */
+static inline double project_axis_height(const struct project *p, double r_mm, double h_mm)
+{
+	double R = p->cam_radius_mm, d;
+
+	if (!(R > 0))
+		return h_mm;
+	d = R - r_mm;
+	if (d < (1 - PROJECT_NEAR_FRAC) * R)
+		d = (1 - PROJECT_NEAR_FRAC) * R;
+	return p->cam_height_mm + (h_mm - p->cam_height_mm) * R / d;
 }
 
 /* atan(t) = t * P(t^2) on [0, 1]: least-squares fit, max error 1.04e-9 rad
@@ -127,6 +146,8 @@ static void project_cyl(const struct project *p, const float pos[3],
 	double a = project_atan2_inl(dx, dz) * PROJECT_DEG;
 	double h = p->height0_mm + p->height_scale * pos[1] * p->unit_mm;
 
+	if (p->cam_radius_mm > 0)
+		h = project_axis_height(p, p->unit_mm * sqrt((double)dx * dx + (double)dz * dz), h);
 	px[0] = p->xc + a / p->deg_per_column;
 	px[1] = (p->row0_height_mm - h) / p->mm_per_row;
 }
@@ -194,6 +215,13 @@ void project_points(const struct project *p, const float *pos, uint32_t n,
 				o[2 * i] = xc + project_atan2_inl(dxs[i], dzs[i]) * kx;
 				o[2 * i + 1] = y0 - sy * ys[i];
 			}
+			if (p->cam_radius_mm > 0)	/* the station camera's perspective */
+				for (i = 0; i < m; i++) {
+					double r = p->unit_mm * sqrt(dxs[i] * dxs[i] + dzs[i] * dzs[i]);
+					double h = p->height0_mm + p->height_scale * p->unit_mm * ys[i];
+					o[2 * i + 1] = (p->row0_height_mm -
+							project_axis_height(p, r, h)) * ky;
+				}
 		}
 	} else {
 		for (uint32_t i = 0; i < n; i++)
@@ -446,6 +474,23 @@ int project_ray(const struct project *p, const double px[2], double origin[3],
 			    p->yaw_deg) / PROJECT_DEG;
 		double h = p->row0_height_mm - px[1] * p->mm_per_row;
 
+		if (p->cam_radius_mm > 0) {
+			/* from the column's camera centre through the row's axis point */
+			double su = p->height_scale * p->unit_mm, R = p->cam_radius_mm / p->unit_mm;
+			double ay = (h - p->height0_mm) / su, cy = (p->cam_height_mm - p->height0_mm) / su;
+			double len;
+
+			origin[0] = p->axis_x + R * sin(a);
+			origin[1] = cy;
+			origin[2] = p->axis_z + R * cos(a);
+			dir[0] = p->axis_x - origin[0];
+			dir[1] = ay - cy;
+			dir[2] = p->axis_z - origin[2];
+			len = sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+			for (int k = 0; k < 3; k++)
+				dir[k] /= len;
+			return 0;
+		}
 		origin[0] = p->axis_x;
 		origin[1] = (h - p->height0_mm) / (p->height_scale * p->unit_mm);
 		origin[2] = p->axis_z;

@@ -18,6 +18,17 @@
  * units), yaw (added to the model angle), vertical scale and the height in mm
  * of model y = 0; height_mm = height0_mm + height_scale * y * unit_mm.
  *
+ * The station's camera (cam_radius_mm > 0, from the scan metadata's
+ * camera.radius_mm and camera.height_mm): each column is seen by a camera
+ * whose optical centre is cam_radius_mm from the axis at cam_height_mm,
+ * turned to the column's angle and looking at the axis; a row's height is
+ * where its ray meets the axis (scanmeta.h). A point at radius r (mm) from
+ * the axis and height h therefore appears at the row of the axis height
+ * cam_height + (h - cam_height) * R / (R - r): perspective in height, while
+ * the column is the point's angle. cam_radius_mm = 0 is the orthographic
+ * limit (R -> infinity), the plain metric cylinder. Points closer than
+ * PROJECT_NEAR_FRAC * R to the camera are clamped there.
+ *
  * Perspective (an ordinary photo): a 3x4 camera matrix P fitted to >= 6
  * correspondences by normalised DLT (least squares), pixel = P * (x,y,z,1)
  * dehomogenised. Pure functions on a filled struct; thread-safe.
@@ -34,6 +45,7 @@ enum project_kind { PROJECT_CYLINDER = 0, PROJECT_PERSPECTIVE };
 
 #define PROJECT_MIN_ALIGN  3	/* correspondences for the cylinder alignment */
 #define PROJECT_MIN_DLT    6	/* correspondences for the perspective fit */
+#define PROJECT_NEAR_FRAC  0.9	/* nearest a point may come to the station camera, of R */
 
 struct project {
 	enum project_kind kind;
@@ -48,6 +60,8 @@ struct project {
 	double height_scale;
 	double height0_mm;		/* height of model y = 0 */
 	double xc;			/* unwrapped x of the front (angle 0) */
+	double cam_radius_mm;		/* station camera radius; 0: orthographic */
+	double cam_height_mm;		/* station camera optical centre height */
 	/* perspective */
 	double P[12];			/* row-major 3x4 */
 };
@@ -55,8 +69,10 @@ struct project {
 /* A cylinder from validated scan metadata. unit_mm <= 0 means unknown and is
  * taken as 1 (the model is in mm). The alignment starts as: axis at the
  * model's x = z = 0, yaw 0, scale 1, and model y = 0 at the camera's optical
- * height (meta->camera.height_mm, or mid-image if 0). Returns 0 or -EINVAL
- * (eb says which field is unusable). */
+ * height (meta->camera.height_mm, or mid-image if 0). With both
+ * camera.radius_mm and camera.height_mm > 0 the station camera's perspective
+ * in height is used (cam_radius_mm), else the orthographic cylinder. Returns
+ * 0 or -EINVAL (eb says which field is unusable). */
 int project_cylinder_init(struct project *p, const struct scan_meta *meta,
 			  double unit_mm, struct errbuf *eb);
 
@@ -96,9 +112,12 @@ double project_wrap_x(const struct project *p, double x);
  * nearest to ref; identity when the projection does not wrap. */
 double project_unwrap_near(const struct project *p, double x, double ref);
 
-/* The model-space ray seen at pixel px: origin and unit direction (for the
- * cylinder a horizontal ray from the axis outward at that height). Used to
- * back-project texture points. Returns 0 or -EDOM (no ray: singular camera). */
+/* The model-space ray seen at pixel px: origin and unit direction. For the
+ * station camera the ray from the column's camera centre through the axis
+ * point of the row's height (pointing inward); for the orthographic cylinder
+ * a horizontal ray from the axis outward at that height; for a photo the
+ * camera's ray. Every point on it projects back to px. Used to back-project
+ * texture points. Returns 0 or -EDOM (no ray: singular camera). */
 int project_ray(const struct project *p, const double px[2], double origin[3],
 		double dir[3]);
 

@@ -45,6 +45,7 @@ void session_free(struct session *s)
 	image_free(&s->texture);
 	session_state_free(&s->st);
 	session_result_clear(&s->result);
+	session_fitcache_free(s->cache);
 	undo_free(s->undo);
 	free(s);
 }
@@ -67,6 +68,8 @@ static void session_reset_state(struct session *s)
 {
 	session_state_free(&s->st);
 	session_result_clear(&s->result);
+	session_fitcache_free(s->cache);
+	s->cache = NULL;
 	undo_clear(s->undo);
 }
 

@@ -38,6 +38,7 @@
 #include "common/scanmeta.h"
 #include "host/annot.h"
 #include "host/mesh.h"
+#include "host/project.h"
 
 #define SESSION_PATH_MAX      1024
 #define SESSION_MAX_CORR      4096	/* correspondences per session */
@@ -49,6 +50,27 @@
 #define SESSION_NO_CORR       0		/* "no correspondence" id */
 
 enum session_assoc { SESSION_ASSOC_PAIRWISE = 0, SESSION_ASSOC_SIDES };
+
+/* The fit's stages, in the order they run (session_fit):
+ * place     yaw, axis, height and width/height/depth scale to the marks' rays
+ *           (host/fit_place.h; a photo: its camera by DLT);
+ * shape     the head's shape space (host/fit_shape.h);
+ * deform    free-form deformation of the whole mesh onto the rays
+ *           (host/freeform.h);
+ * templates the Equation 2 mouth and eye curves (host/template.h).
+ * The texture mapping from the improved model's own projection, with the
+ * Delaunay feature patches carrying what remains, always follows. */
+enum session_stage {
+	SESSION_STAGE_PLACE = 0, SESSION_STAGE_SHAPE, SESSION_STAGE_DEFORM,
+	SESSION_STAGE_TEMPLATES, SESSION_STAGES
+};
+#define SESSION_STAGES_ALL ((1u << SESSION_STAGES) - 1)
+
+/* Which stages run, and their parameters (part of the undoable state). */
+struct session_stages {
+	uint32_t mask;			/* bit (1 << enum session_stage) */
+	double huber_mm;		/* robust loss threshold; 0: FIT_HUBER_MM */
+};
 
 struct session_corr {
 	uint32_t id;		/* > 0, stable */
@@ -88,6 +110,7 @@ struct session_state {
 	struct session_tparam *tparams;
 	uint32_t next_id;
 	enum session_assoc assoc;
+	struct session_stages stages;
 };
 
 /* Residuals (pixels) between where the model's feature vertices land on the
@@ -100,6 +123,17 @@ struct session_residual {
 };
 
 #define SESSION_MAX_RESIDUALS 16
+#define SESSION_CHANGE_MAX    256
+
+/* What one stage did: the marked vertices' distances to their rays (mm),
+ * the overall residual (px) after it, and what it changed, for people. */
+struct session_stage_report {
+	int ran;
+	double ray_median_mm, ray_max_mm;
+	double rms_px;
+	uint32_t nsuspect;		/* marks farther than 3 Huber thresholds */
+	char change[SESSION_CHANGE_MAX];
+};
 
 struct session_result {
 	int valid;			/* 0: stale or never fitted */
@@ -109,9 +143,16 @@ struct session_result {
 	int metric;			/* 1: cylinder from scan metadata */
 	uint32_t nmapped;		/* vertices mapped through the feature patches */
 	char method[128];		/* how the mapping was made, for people */
+	struct session_stage_report stage[SESSION_STAGES];
+	double ray_median_mm_before, ray_max_mm_before;	/* the unfitted model */
+	/* what the Delaunay patches still correct at the marks (px): the
+	 * method's feedback number, small when the model fits */
+	double patch_mean_px, patch_max_px;
+	struct project proj;		/* the fitted projection (pose) */
 };
 
 struct undo;
+struct session_fitcache;
 
 struct session {
 	char model_path[SESSION_PATH_MAX];	/* "" = the built-in generic head */
@@ -127,6 +168,7 @@ struct session {
 	struct session_state st;
 	struct session_result result;
 	struct undo *undo;
+	struct session_fitcache *cache;	/* factored deformation etc. (owned) */
 };
 
 /* Constructors / inputs ------------------------------------------------- */
@@ -199,6 +241,16 @@ int session_pick_ray(const struct session *s, const double origin[3],
 
 /* Templates and fitting -------------------------------------------------- */
 
+/* Chooses the stages session_fit runs (mask of 1 << enum session_stage; 0
+ * is refused) and the Huber threshold (mm; 0 = default, else 0.1..50). One
+ * undo step. */
+int session_set_stages(struct session *s, uint32_t mask, double huber_mm, struct errbuf *eb);
+/* "place", "shape", "deform", "templates"; NULL out of range. */
+const char *session_stage_name(enum session_stage st);
+/* Parses a comma-separated list of stage names ("all" = every stage) into a
+ * mask. Returns 0 or -EINVAL naming the unknown word. */
+int session_stages_parse(const char *list, uint32_t *mask, struct errbuf *eb);
+
 /* Sets (or with isnan(value) removes) one template parameter override. */
 int session_set_tparam(struct session *s, const char *curve, const char *name,
 		       double value, struct errbuf *eb);
@@ -207,7 +259,11 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
  * that are not collinear on the texture, or scan metadata (then the metric
  * cylinder alone maps the model). */
 int session_fit(struct session *s, struct errbuf *eb);
-/* Re-maps the texture on the current deformation (after moving points). */
+/* Re-solves after marks moved, keeping the last fit's placement, shape and
+ * template parameters: the free-form deformation is back-substituted from
+ * its factorisation (when the marked vertex set is unchanged) and the
+ * texture re-mapped. This is the GUI's per-frame path. Without a previous
+ * fit it is session_fit without templates. */
 int session_remap(struct session *s, struct errbuf *eb);
 
 /* Where the metric cylinder of the scan metadata puts the model's 68
@@ -263,5 +319,6 @@ int session_state_copy(struct session_state *dst, const struct session_state *sr
 int session_state_pack(const struct session_state *st, void **blob, size_t *len);
 int session_state_unpack(struct session_state *st, const void *blob, size_t len);
 void session_result_clear(struct session_result *r);
+void session_fitcache_free(struct session_fitcache *fc);	/* accepts NULL */
 
 #endif

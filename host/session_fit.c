@@ -1,4 +1,4 @@
-/* session_fit.c - fitting a session: base mapping alignment, template fit from the marked points, deformation, texture mapping, residuals. */
+/* session_fit.c - fitting a session stage by stage: placement and scale, shape space, free-form deformation, templates, then the texture mapping from the improved model's own projection. */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -7,11 +7,55 @@
 
 #include "common/log.h"
 #include "host/deform.h"
+#include "host/fit_place.h"
+#include "host/fit_shape.h"
+#include "host/freeform.h"
 #include "host/project.h"
 #include "host/residual.h"
 #include "host/session.h"
 #include "host/template.h"
 #include "host/texmap.h"
+
+/* What outlives one fit: the factored free-form deformation of the model,
+ * and the placed and shaped mesh with its projection, so that a moved mark
+ * is a back-substitution (session_remap). */
+struct session_fitcache {
+	const float *model_pos;		/* identity of the model it was built for */
+	uint32_t nverts;
+	struct freeform *ff;
+	int have_base;
+	struct mesh base;		/* after placement and shape */
+	struct project proj;
+};
+
+void session_fitcache_free(struct session_fitcache *fc)
+{
+	if (!fc)
+		return;
+	freeform_free(fc->ff);
+	mesh_free(&fc->base);
+	free(fc);
+}
+
+/* The cache for the session's current model (a new one when the model changed). */
+static struct session_fitcache *fitcache_get(struct session *s)
+{
+	struct session_fitcache *fc = s->cache;
+
+	if (fc && (fc->model_pos != s->model.pos || fc->nverts != s->model.nverts)) {
+		session_fitcache_free(fc);
+		fc = s->cache = NULL;
+	}
+	if (!fc) {
+		fc = calloc(1, sizeof(*fc));
+		if (!fc)
+			return NULL;
+		fc->model_pos = s->model.pos;
+		fc->nverts = s->model.nverts;
+		s->cache = fc;
+	}
+	return fc;
+}
 
 /* Everything one fit needs, freed together. */
 struct fit_ctx {
@@ -22,7 +66,9 @@ struct fit_ctx {
 	struct project p_rest, p_fit;
 	struct template_organ_params rest[TEMPLATE_ORGANS], cur[TEMPLATE_ORGANS];
 	uint32_t norgans;
+	struct mesh work;	/* the model as the stages improve it */
 	struct mesh out;
+	double huber;
 };
 
 static void fit_ctx_free(struct fit_ctx *c)
@@ -30,6 +76,7 @@ static void fit_ctx_free(struct fit_ctx *c)
 	free(c->f);
 	free(c->verts);
 	free(c->px);
+	mesh_free(&c->work);
 	mesh_free(&c->out);
 }
 
@@ -56,6 +103,13 @@ static int fit_features(const struct session *s, struct fit_ctx *c, struct errbu
 		c->f[i].px[0] = c->px[2 * i] = k->x;
 		c->f[i].px[1] = c->px[2 * i + 1] = k->y;
 		c->f[i].landmark = landmark_of(s, k->vertex);
+		for (uint32_t j = 0; j < i; j++)
+			if (c->verts[j] == k->vertex &&
+			    hypot(c->px[2 * j] - k->x, c->px[2 * j + 1] - k->y) > 3.0)
+				return errbuf_set(eb, -EINVAL, "correspondences %u and %u both mark "
+						  "vertex %u, at texture points %.1f px apart",
+						  s->st.corr[j].id, k->id, k->vertex,
+						  hypot(c->px[2 * j] - k->x, c->px[2 * j + 1] - k->y));
 	}
 	c->nf = n;
 	return 0;
@@ -113,10 +167,11 @@ static int ray_plane(const double q[3], const double n[3], const double o[3], co
 static int feature_hit(const struct session *s, const struct fit_ctx *c, uint32_t i,
 		       const struct template_frame *f, double hit[3])
 {
-	const float *v = &s->model.pos[3 * c->f[i].vertex];
+	const float *v = &c->work.pos[3 * c->f[i].vertex];
 	double q[3] = { v[0], v[1], v[2] }, o[3], d[3];
 
-	if (project_ray(&c->p_rest, c->f[i].px, o, d))
+	(void)s;
+	if (project_ray(&c->p_fit, c->f[i].px, o, d))
 		return -EDOM;
 	return ray_plane(q, f->z, o, d, hit);
 }
@@ -223,7 +278,7 @@ static void fit_organ(const struct session *s, struct fit_ctx *c, uint32_t k)
 		uint32_t n = 0;
 
 		for (uint32_t i = 0; i < c->nf; i++) {
-			const float *pv = &s->model.pos[3 * c->f[i].vertex];
+			const float *pv = &c->work.pos[3 * c->f[i].vertex];
 			double hit[3], rest[3] = { pv[0], pv[1], pv[2] }, lh[3], lr[3], sv, wgt;
 			if (!loop_has(l, c->f[i].vertex) || feature_hit(s, c, i, f, hit))
 				continue;
@@ -264,7 +319,7 @@ static void fit_organ(const struct session *s, struct fit_ctx *c, uint32_t k)
 			got |= c->f[i].vertex == ca ? 1 : 2;
 		}
 		if (got == 3 && ca != cb) {
-			const float *pa = &s->model.pos[3 * ca], *pb = &s->model.pos[3 * cb];
+			const float *pa = &c->work.pos[3 * ca], *pb = &c->work.pos[3 * cb];
 			double rd = 0, hd = 0;
 			for (int q = 0; q < 3; q++) {
 				rd += (pb[q] - pa[q]) * f->x[q];	/* along the organ axis */
@@ -294,7 +349,7 @@ static void fit_rest_organs(const struct session *s, struct fit_ctx *c)
 	for (size_t i = 0; i < sizeof(organs) / sizeof(organs[0]); i++) {
 		struct template_organ_params *tp = &c->rest[c->norgans];
 		template_init(tp, organs[i], organs[i] == TEMPLATE_MOUTH && s->annot.mouth_closed);
-		if (template_fit_organ(tp, &s->model, &s->annot, &e2)) {
+		if (template_fit_organ(tp, &c->work, &s->annot, &e2)) {
 			log_info("session: no %s template: %s", template_organ_name(organs[i]), e2.msg);
 			continue;
 		}
@@ -306,13 +361,13 @@ static void fit_rest_organs(const struct session *s, struct fit_ctx *c)
 static int fit_deform(const struct session *s, struct fit_ctx *c, struct errbuf *eb)
 {
 	struct deform *d;
-	int rc = mesh_copy(&c->out, &s->model);
+	int rc = mesh_copy(&c->out, &c->work);
 
 	if (rc)
 		return errbuf_set(eb, rc, "out of memory for the fitted mesh");
 	if (!c->norgans)
 		return 0;
-	d = deform_new(&s->model, &s->annot, c->rest, c->norgans, 0, eb);
+	d = deform_new(&c->work, &s->annot, c->rest, c->norgans, 0, eb);
 	if (!d)
 		return -errno;
 	/* contours keep their rest offsets from the fitted rest curves: the rest
@@ -474,13 +529,257 @@ static int organs_keep_better(const struct session *s, struct fit_ctx *c,
 	return n;
 }
 
-static int session_fit_mode(struct session *s, int templates, struct errbuf *eb)
+/* One stage's figures: ray distances and the overall residual on mesh m. */
+static void stage_report(struct session_stage_report *r, const struct fit_ctx *c,
+			 const struct project *p, const struct mesh *m)
 {
-	struct fit_ctx c;
+	struct fit_ray_stats st;
+	struct residual_report rr = { 0 };
+
+	r->ran = 1;
+	if (!fit_ray_distances(p, m->pos, c->verts, c->px, c->nf, c->huber, &st, NULL)) {
+		r->ray_median_mm = st.median_mm;
+		r->ray_max_mm = st.max_mm;
+		r->nsuspect = st.nsuspect;
+	}
+	if (!residual_compute(p, m, c->f, c->nf, &rr, NULL))
+		r->rms_px = rr.rms_all;
+	residual_free(&rr);
+}
+
+/* A mark whose ray comes from the other side of the axis than its vertex
+ * after placement is a mark on the wrong side of the head. */
+static int check_sides(const struct fit_ctx *c, const struct project *p, const struct mesh *m,
+		       struct errbuf *eb)
+{
+	if (p->kind != PROJECT_CYLINDER)
+		return 0;
+	for (uint32_t i = 0; i < c->nf; i++) {
+		double q[2], d;
+		project_point(p, &m->pos[3 * c->verts[i]], q);
+		d = fabs(project_unwrap_near(p, c->px[2 * i], q[0]) - q[0]) * p->deg_per_column;
+		if (d > 90)
+			return errbuf_set(eb, -EINVAL, "place: mark %u (vertex %u%s) is %.0f degrees "
+					  "around the head from where its vertex is: a mark on the "
+					  "wrong side of the head?", i, c->verts[i],
+					  c->f[i].landmark != TEXMAP_NO_LANDMARK ? ", a landmark" : "", d);
+	}
+	return 0;
+}
+
+static int stage_place(struct session *s, struct fit_ctx *c, struct project *p,
+		       struct session_stage_report *r, struct errbuf *eb)
+{
+	struct fit_place_result pr;
+	struct errbuf e2;
+	int rc;
+
+	if (p->kind != PROJECT_CYLINDER) {
+		/* a photo: the camera is the placement (fitted by fit_project) */
+		rc = fit_project(s, c, &c->work, p, eb);
+		if (!rc) {
+			stage_report(r, c, p, &c->work);
+			snprintf(r->change, sizeof(r->change), "perspective camera (DLT) fitted to %u "
+				 "marks; scale 1 (one photo cannot separate scale from depth)", c->nf);
+		}
+		return rc;
+	}
+	rc = fit_place(p, c->work.pos, c->verts, c->px, c->nf, c->huber, &pr, &e2);
+	if (rc)
+		return errbuf_set(eb, rc, "%s", e2.msg);
+	fit_place_apply_scale(&pr, c->work.pos, c->work.nverts);
+	rc = check_sides(c, p, &c->work, eb);
+	if (rc)
+		return rc;
+	stage_report(r, c, p, &c->work);
+	snprintf(r->change, sizeof(r->change), "yaw %.2f deg, axis at (%.2f, %.2f), height %.1f mm; "
+		 "scale width %.3f, height %.3f, depth %.3f; %u of %u marks beyond %.0f mm "
+		 "(suspect)", pr.yaw_deg, pr.axis_x, pr.axis_z, pr.height0_mm, pr.scale[0],
+		 pr.scale[1], pr.scale[2], pr.after.nsuspect, c->nf, 3 * c->huber);
+	return 0;
+}
+
+static int cmp_abs_desc(const void *a, const void *b, void *ctx)
+{
+	const double *v = ctx;
+	double x = fabs(v[*(const int *)a]), y = fabs(v[*(const int *)b]);
+	return (x < y) - (x > y);
+}
+
+static int stage_shape(struct session *s, struct fit_ctx *c, struct project *p, int place,
+		       struct session_stage_report *r, struct errbuf *eb)
+{
+	struct fit_shape fs;
+	double coef[FIT_SHAPE_MAX_MODES], total[FIT_SHAPE_MAX_MODES] = { 0 };
+	struct errbuf e2;
+	int rc, order[FIT_SHAPE_MAX_MODES];
+	size_t o = 0;
+
+	if (!s->has_annot)
+		return errbuf_set(eb, -EINVAL, "shape: the model has no annotations (landmarks)");
+	rc = fit_shape_build(&fs, &c->work, &s->annot, &e2);
+	if (rc)
+		return errbuf_set(eb, rc, "%s", e2.msg);
+	for (int round = 0; round < 2 && !rc; round++) {
+		rc = fit_shape_solve(&fs, p, c->work.pos, c->verts, c->px, c->nf, c->huber, coef, &e2);
+		if (rc) {
+			errbuf_set(eb, rc, "%s", e2.msg);
+			break;
+		}
+		fit_shape_apply(&fs, coef, c->work.pos);
+		for (uint32_t k = 0; k < fs.nmodes; k++)
+			total[k] += coef[k];
+		if (place && p->kind == PROJECT_CYLINDER) {
+			struct fit_place_result pr;
+			rc = fit_place(p, c->work.pos, c->verts, c->px, c->nf, c->huber, &pr, &e2);
+			if (rc)
+				errbuf_set(eb, rc, "%s", e2.msg);
+			else
+				fit_place_apply_scale(&pr, c->work.pos, c->work.nverts);
+		}
+	}
+	if (!rc) {
+		double unit = c->work.unit_mm > 0 ? c->work.unit_mm : 1;
+		stage_report(r, c, p, &c->work);
+		for (uint32_t k = 0; k < fs.nmodes; k++)
+			order[k] = (int)k;
+		qsort_r(order, fs.nmodes, sizeof(int), cmp_abs_desc, total);
+		o = (size_t)snprintf(r->change, sizeof(r->change), "%u proportions; largest:", fs.nmodes);
+		for (uint32_t k = 0; k < fs.nmodes && k < 5 && o < sizeof(r->change); k++)
+			o += (size_t)snprintf(r->change + o, sizeof(r->change) - o, " %s %+.1f mm",
+					      fs.mode[order[k]].name, total[order[k]] * unit);
+	}
+	fit_shape_free(&fs);
+	return rc;
+}
+
+/* Every marked vertex to the point of its ray nearest to it; the mesh follows. */
+static int stage_deform(struct session *s, struct fit_ctx *c, const struct project *p,
+			struct session_stage_report *r, struct errbuf *eb)
+{
+	struct session_fitcache *fc = fitcache_get(s);
+	struct freeform_report fr;
+	double *tgt;
+	int rc;
+
+	if (!fc)
+		return errbuf_set(eb, -ENOMEM, "deform: out of memory");
+	if (!fc->ff) {
+		fc->ff = freeform_new(&s->model, eb);
+		if (!fc->ff)
+			return -errno;
+	}
+	rc = freeform_set_marks(fc->ff, c->verts, c->nf, eb);
+	if (rc)
+		return rc;
+	tgt = malloc(3 * sizeof(double) * c->nf);
+	if (!tgt)
+		return errbuf_set(eb, -ENOMEM, "deform: out of memory");
+	for (uint32_t i = 0; i < c->nf; i++) {
+		double o[3], d[3], q[3];
+		const float *v = &c->work.pos[3 * c->verts[i]];
+		if (project_ray(p, &c->px[2 * i], o, d)) {
+			free(tgt);
+			return errbuf_set(eb, -EDOM, "deform: mark %u has no ray", i);
+		}
+		for (int k = 0; k < 3; k++)
+			q[k] = v[k];
+		fit_ray_closest(o, d, q, &tgt[3 * i]);
+	}
+	rc = freeform_solve(fc->ff, c->work.pos, tgt, c->work.pos, &fr, eb);
+	free(tgt);
+	if (rc)
+		return rc;
+	if (r) {
+		stage_report(r, c, p, &c->work);
+		snprintf(r->change, sizeof(r->change), "%u marked vertices pulled onto their rays; "
+			 "displacement max %.2f mm, mean %.2f mm; %s", fr.nmarks, fr.max_disp_mm,
+			 fr.mean_disp_mm, fr.scale < 1 ? "scaled back (flips or bound)" :
+			 "no triangle flipped");
+		if (fr.scale < 1)
+			snprintf(r->change + strlen(r->change), sizeof(r->change) - strlen(r->change),
+				 " x%.2f: %u triangles would flip", fr.scale, fr.flipped);
+	}
+	return 0;
+}
+
+/* The texture pixels of the marks minus where the model projects them: what
+ * the Delaunay patches still carry. */
+static void patch_correction(const struct residual_report *ra, struct session_result *res)
+{
+	double sum = 0, mx = 0;
+
+	for (uint32_t i = 0; i < ra->n; i++) {
+		sum += ra->px[i];
+		mx = fmax(mx, ra->px[i]);
+	}
+	res->patch_mean_px = ra->n ? sum / ra->n : 0;
+	res->patch_max_px = mx;
+}
+
+static void template_change(struct session_stage_report *r, const struct fit_ctx *c)
+{
+	size_t o = 0;
+	double mx = 0;
+
+	for (uint32_t i = 0; i < c->work.nverts; i++) {
+		double d2 = 0;
+		for (int k = 0; k < 3; k++) {
+			double d = c->out.pos[3 * i + k] - c->work.pos[3 * i + k];
+			d2 += d * d;
+		}
+		mx = fmax(mx, sqrt(d2));
+	}
+	o = (size_t)snprintf(r->change, sizeof(r->change), "contour vertices moved up to %.2f mm;",
+			     mx * (c->work.unit_mm > 0 ? c->work.unit_mm : 1));
+	for (uint32_t k = 0; k < c->norgans && o < sizeof(r->change); k++)
+		o += (size_t)snprintf(r->change + o, sizeof(r->change) - o, " %s L x%.3f",
+				      template_organ_name(c->cur[k].organ),
+				      c->rest[k].frame.L > 0 ? c->cur[k].frame.L / c->rest[k].frame.L : 1);
+}
+
+static int stage_templates(struct session *s, struct fit_ctx *c, const struct project *p,
+			   struct session_stage_report *r, struct errbuf *eb)
+{
 	struct residual_report rb = { 0 }, ra = { 0 };
 	int rc;
 
+	fit_rest_organs(s, c);
+	for (uint32_t k = 0; k < c->norgans; k++)
+		fit_organ(s, c, k);
+	rc = residual_compute(p, &c->work, c->f, c->nf, &rb, eb);
+	if (!rc)
+		rc = fit_deform(s, c, eb);
+	if (!rc)
+		rc = residual_compute(p, &c->out, c->f, c->nf, &ra, eb);
+	/* an organ whose fit did not lower its own residual stays at rest (the
+	 * marks disagree with what its templates can express); refit once */
+	if (!rc && organs_keep_better(s, c, &rb, &ra)) {
+		mesh_free(&c->out);
+		rc = fit_deform(s, c, eb);
+	}
+	residual_free(&rb);
+	residual_free(&ra);
+	if (!rc) {
+		stage_report(r, c, p, &c->out);
+		template_change(r, c);
+	}
+	return rc;
+}
+
+static int session_fit_mode(struct session *s, int full, struct errbuf *eb)
+{
+	struct fit_ctx c;
+	struct residual_report rb = { 0 }, ra = { 0 };
+	struct session_stage_report rep[SESSION_STAGES];
+	struct fit_ray_stats before = { 0 };
+	struct session_fitcache *fc;
+	uint32_t mask = s->st.stages.mask ? s->st.stages.mask : SESSION_STAGES_ALL;
+	int rc;
+
 	memset(&c, 0, sizeof(c));
+	memset(rep, 0, sizeof(rep));
+	c.huber = s->st.stages.huber_mm > 0 ? s->st.stages.huber_mm : FIT_HUBER_MM;
 	if (!s->model.nverts)
 		return errbuf_set(eb, -EINVAL, "no model loaded");
 	if (!s->texture.pixels)
@@ -490,8 +789,10 @@ static int session_fit_mode(struct session *s, int templates, struct errbuf *eb)
 		if (!rc)
 			rc = mesh_copy(&c.out, &s->model);
 		if (!rc)
-			rc = fit_map(s, &c, NULL, NULL, "metric cylinder only (no correspondences; "
-				     "landmarks predicted by the scan metadata)", eb);
+			rc = fit_map(s, &c, NULL, NULL, "metric station projection only (no "
+				     "correspondences; landmarks predicted by the scan metadata)", eb);
+		if (!rc)
+			s->result.proj = c.p_fit;
 		fit_ctx_free(&c);
 		return rc;
 	}
@@ -502,40 +803,64 @@ static int session_fit_mode(struct session *s, int templates, struct errbuf *eb)
 	rc = session_check_corr(s, eb);
 	if (!rc)
 		rc = fit_features(s, &c, eb);
-	if (!rc)
-		rc = fit_project(s, &c, &s->model, &c.p_rest, eb);
+	/* the unfitted model: the station's calibrated placement (a photo: its
+	 * camera fitted to the model as it is) */
+	if (!rc) {
+		if (s->has_meta)
+			rc = project_cylinder_init(&c.p_rest, &s->meta, s->model.unit_mm, eb);
+		else
+			rc = fit_project(s, &c, &s->model, &c.p_rest, eb);
+	}
 	if (!rc)
 		rc = residual_compute(&c.p_rest, &s->model, c.f, c.nf, &rb, eb);
-	if (!rc && templates) {
-		fit_rest_organs(s, &c);
-		for (uint32_t k = 0; k < c.norgans; k++)
-			fit_organ(s, &c, k);
-		rc = fit_deform(s, &c, eb);
-	} else if (!rc) {
-		/* remap: keep the current deformation */
-		rc = mesh_copy(&c.out, s->result.mesh.nverts == s->model.nverts ? &s->result.mesh
-										: &s->model);
-	}
 	if (!rc)
-		rc = fit_project(s, &c, &c.out, &c.p_fit, eb);
+		fit_ray_distances(&c.p_rest, s->model.pos, c.verts, c.px, c.nf, c.huber, &before, NULL);
+	fc = rc ? NULL : fitcache_get(s);
+	if (!rc && !fc)
+		rc = errbuf_set(eb, -ENOMEM, "out of memory");
+	if (!rc && !full && fc->have_base && fc->base.nverts == s->model.nverts) {
+		/* re-solve: the last placement and shape stay */
+		rc = mesh_copy(&c.work, &fc->base);
+		c.p_fit = fc->proj;
+	} else if (!rc) {
+		full = 1;
+		c.p_fit = c.p_rest;
+		rc = mesh_copy(&c.work, &s->model);
+		if (rc)
+			errbuf_set(eb, rc, "out of memory for the fitted mesh");
+		if (!rc && (mask & (1u << SESSION_STAGE_PLACE)))
+			rc = stage_place(s, &c, &c.p_fit, &rep[SESSION_STAGE_PLACE], eb);
+		else if (!rc && !s->has_meta)
+			rc = fit_project(s, &c, &c.work, &c.p_fit, eb);
+		if (!rc && (mask & (1u << SESSION_STAGE_SHAPE)))
+			rc = stage_shape(s, &c, &c.p_fit, !!(mask & (1u << SESSION_STAGE_PLACE)),
+					 &rep[SESSION_STAGE_SHAPE], eb);
+		if (!rc) {
+			mesh_free(&fc->base);
+			fc->have_base = !mesh_copy(&fc->base, &c.work);
+			fc->proj = c.p_fit;
+		}
+	}
+	if (!rc && (mask & (1u << SESSION_STAGE_DEFORM)))
+		rc = stage_deform(s, &c, &c.p_fit, &rep[SESSION_STAGE_DEFORM], eb);
+	if (!rc && full && (mask & (1u << SESSION_STAGE_TEMPLATES)))
+		rc = stage_templates(s, &c, &c.p_fit, &rep[SESSION_STAGE_TEMPLATES], eb);
+	else if (!rc)
+		rc = mesh_copy(&c.out, &c.work);
 	if (!rc)
 		rc = residual_compute(&c.p_fit, &c.out, c.f, c.nf, &ra, eb);
-	/* an organ whose fit did not lower its own residual stays at rest (the
-	 * marks disagree with what its templates can express); refit once */
-	if (!rc && templates && organs_keep_better(s, &c, &rb, &ra)) {
-		mesh_free(&c.out);
-		residual_free(&ra);
-		rc = fit_deform(s, &c, eb);
-		if (!rc)
-			rc = fit_project(s, &c, &c.out, &c.p_fit, eb);
-		if (!rc)
-			rc = residual_compute(&c.p_fit, &c.out, c.f, c.nf, &ra, eb);
-	}
 	if (!rc)
 		rc = fit_map(s, &c, &rb, &ra, s->has_meta
-			     ? "metric cylinder aligned to the marks + Delaunay feature patches"
-			     : "perspective camera fitted to the marks + Delaunay feature patches",
+			     ? "station projection of the fitted model + Delaunay feature patches"
+			     : "perspective camera of the fitted model + Delaunay feature patches",
 			     eb);
+	if (!rc) {
+		memcpy(s->result.stage, rep, sizeof(rep));
+		s->result.ray_median_mm_before = before.median_mm;
+		s->result.ray_max_mm_before = before.max_mm;
+		patch_correction(&ra, &s->result);
+		s->result.proj = c.p_fit;
+	}
 	residual_free(&rb);
 	residual_free(&ra);
 	fit_ctx_free(&c);

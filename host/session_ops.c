@@ -490,3 +490,60 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
 	st->tparams[at].value = value;
 	return op_commit(s, &op, "set template parameter");
 }
+
+/* Fit stages ------------------------------------------------------------- */
+
+static const char *const stage_names[SESSION_STAGES] = { "place", "shape", "deform", "templates" };
+
+const char *session_stage_name(enum session_stage st)
+{
+	return (unsigned)st < SESSION_STAGES ? stage_names[st] : NULL;
+}
+
+int session_stages_parse(const char *list, uint32_t *mask, struct errbuf *eb)
+{
+	const char *p = list;
+
+	*mask = 0;
+	while (p && *p) {
+		size_t n = strcspn(p, ",");
+		int found = 0;
+		if (n == 3 && !strncmp(p, "all", 3)) {
+			*mask = SESSION_STAGES_ALL;
+			found = 1;
+		}
+		for (int i = 0; !found && i < SESSION_STAGES; i++)
+			if (strlen(stage_names[i]) == n && !strncmp(p, stage_names[i], n)) {
+				*mask |= 1u << i;
+				found = 1;
+			}
+		if (!found)
+			return errbuf_set(eb, -EINVAL, "unknown fit stage \"%.*s\" (stages: place, "
+					  "shape, deform, templates, all)", (int)n, p);
+		p += n;
+		if (*p == ',')
+			p++;
+	}
+	if (!*mask)
+		return errbuf_set(eb, -EINVAL, "no fit stage named (stages: place, shape, deform, "
+				  "templates, all)");
+	return 0;
+}
+
+int session_set_stages(struct session *s, uint32_t mask, double huber_mm, struct errbuf *eb)
+{
+	struct session_op op;
+	int rc;
+
+	if (!mask || (mask & ~SESSION_STAGES_ALL))
+		return errbuf_set(eb, -EINVAL, "fit stages: mask 0x%x names no stage or an unknown one",
+				  mask);
+	if (!isfinite(huber_mm) || (huber_mm != 0 && (huber_mm < 0.1 || huber_mm > 50)))
+		return errbuf_set(eb, -EINVAL, "fit stages: Huber threshold %g mm outside 0.1..50",
+				  huber_mm);
+	if ((rc = op_begin(s, &op, eb)))
+		return rc;
+	s->st.stages.mask = mask;
+	s->st.stages.huber_mm = huber_mm;
+	return op_commit(s, &op, "fit stages");
+}

@@ -6,7 +6,7 @@
 #include "host/session.h"
 #include "host/undo.h"
 
-#define SESSION_PACK_MAGIC 0x31545353u	/* "SST1" */
+#define SESSION_PACK_MAGIC 0x32545353u	/* "SST2": with the fit stages */
 
 void session_state_free(struct session_state *st)
 {
@@ -100,6 +100,7 @@ int session_state_pack(const struct session_state *st, void **blob, size_t *len)
 	pack_u32(&b, SESSION_PACK_MAGIC);
 	pack_u32(&b, st->next_id);
 	pack_u32(&b, (uint32_t)st->assoc);
+	pack_put(&b, &st->stages, sizeof(st->stages));
 	pack_u32(&b, st->ncorr);
 	pack_put(&b, st->corr, st->ncorr * sizeof(*st->corr));
 	pack_u32(&b, st->npending);
@@ -159,7 +160,8 @@ int session_state_unpack(struct session_state *out, const void *blob, size_t len
 	int rc;
 
 	if (unpack_get(&b, &magic, 4) || magic != SESSION_PACK_MAGIC ||
-	    unpack_get(&b, &st.next_id, 4) || unpack_get(&b, &assoc, 4))
+	    unpack_get(&b, &st.next_id, 4) || unpack_get(&b, &assoc, 4) ||
+	    unpack_get(&b, &st.stages, sizeof(st.stages)))
 		return -EINVAL;
 	st.assoc = assoc ? SESSION_ASSOC_SIDES : SESSION_ASSOC_PAIRWISE;
 	rc = unpack_array(&b, &st.ncorr, (void **)&st.corr, sizeof(*st.corr), SESSION_MAX_CORR);

@@ -103,23 +103,32 @@ static void test_fit_remap_undo(void **state)
 		assert_true(d > 0.01);
 	}
 
-	/* moving a point makes the result stale; remap keeps the deformation */
+	/* moving a point makes the result stale; remap re-solves the free-form
+	 * deformation, so the model itself follows the mark */
 	k = 0;
 	while (s->st.corr[k].vertex != s->annot.landmarks[30])
 		k++;
 	u_before = s->result.mesh.uv[2 * s->st.corr[k].vertex];
-	assert_int_equal(session_corr_move(s, s->st.corr[k].id, s->st.corr[k].x + 6,
-					   s->st.corr[k].y, &eb), 0);
-	assert_false(s->result.valid);
-	assert_int_equal(session_remap(s, &eb), 0);
-	assert_true(s->result.valid);
 	{
-		float du = (s->result.mesh.uv[2 * s->st.corr[k].vertex] - u_before) * TW;
+		double q0[2], q1[2];
+		uint32_t v = s->st.corr[k].vertex;
+		project_point(&s->result.proj, &s->result.mesh.pos[3 * v], q0);
+		assert_int_equal(session_corr_move(s, s->st.corr[k].id, s->st.corr[k].x + 6,
+						   s->st.corr[k].y, &eb), 0);
+		assert_false(s->result.valid);
+		assert_int_equal(session_remap(s, &eb), 0);
+		assert_true(s->result.valid);
+		project_point(&s->result.proj, &s->result.mesh.pos[3 * v], q1);
+		float du = (s->result.mesh.uv[2 * v] - u_before) * TW;
 		int same = !memcmp(pos_fit, s->result.mesh.pos, s->model.nverts * 3 * sizeof(float));
-		printf("checked: nose tip moved 6 px: its u moved %.2f px (want 6), deformation kept "
-		       "%d\n", du, same);
+		printf("checked: nose tip moved 6 px: its u moved %.2f px (want 6), the model's own "
+		       "projection of it moved %.2f px (want 6: the geometry follows), mesh changed %d, "
+		       "patch correction max %.3f px\n", du, q1[0] - q0[0], !same,
+		       s->result.patch_max_px);
 		assert_true(fabs(du - 6) < 0.01);
-		assert_true(same);
+		assert_true(fabs((q1[0] - q0[0]) - 6) < 0.5);
+		assert_false(same);
+		assert_true(s->result.patch_max_px < 0.5);
 	}
 	assert_int_equal(session_undo(s, NULL), 0);
 	assert_false(s->result.valid);
@@ -166,7 +175,7 @@ static void test_metric_fallback(void **state)
 	       "(%.1f, %.1f) near the texture's centre column %d\n", s->result.method, n,
 	       pred[30][0], pred[30][1], TW / 2);
 	assert_true(s->result.valid);
-	assert_non_null(strstr(s->result.method, "metric cylinder only"));
+	assert_non_null(strstr(s->result.method, "metric station projection only"));
 	assert_int_equal(n, 68);
 	assert_true(fabs(pred[30][0] - TW / 2) < 20);
 	s->has_meta = 0;

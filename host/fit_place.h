@@ -1,0 +1,69 @@
+/* fit_place.h - the first fit stage: placement and scale of the model from marked points.
+ *
+ * The method's model scaling, made automatic: the model is turned about the
+ * station's axis (yaw), moved (axis position and height) and scaled
+ * separately in width (x), height (y) and depth (z) about the centroid of its
+ * marked vertices, so that every marked vertex lies as close as possible to
+ * the ray of its mark (host/project.h, project_ray): the distance in
+ * millimetres, minimised by Gauss-Newton with a Huber loss (iteratively
+ * reweighted), so that a few bad marks pull less. The scales are bounded to
+ * [FIT_PLACE_SCALE_MIN, FIT_PLACE_SCALE_MAX] and weakly held at 1.
+ *
+ * A plain photo has no station geometry: its camera (DLT) is fitted instead
+ * and the scale stays 1 (a single photo cannot separate scale from depth).
+ *
+ * Pure functions; thread-safe.
+ */
+#ifndef HOST_FIT_PLACE_H
+#define HOST_FIT_PLACE_H
+
+#include <stdint.h>
+
+#include "common/errbuf.h"
+#include "host/project.h"
+
+#define FIT_PLACE_MIN        4	/* marks the placement needs */
+#define FIT_PLACE_SCALE_MIN  0.7
+#define FIT_PLACE_SCALE_MAX  1.4
+#define FIT_HUBER_MM         3.0	/* default Huber threshold */
+
+/* Distances (mm) of the marked vertices to their rays. */
+struct fit_ray_stats {
+	uint32_t n;
+	double median_mm, max_mm, rms_mm;
+	uint32_t worst;			/* index of the largest */
+	uint32_t nsuspect;		/* farther than 3 Huber thresholds */
+};
+
+struct fit_place_result {
+	double scale[3];		/* width, height, depth factors */
+	double centre[3];		/* model point they act about */
+	double yaw_deg, axis_x, axis_z, height0_mm;
+	int iterations;
+	struct fit_ray_stats before, after;
+};
+
+/* Fits placement and scale. p: a cylinder from project_cylinder_init (its
+ * pose is overwritten with the fit); pos: model positions (model units);
+ * verts/px: n marked vertices and their texture pixels. huber_mm <= 0 takes
+ * FIT_HUBER_MM. Returns 0, -EINVAL (fewer than FIT_PLACE_MIN marks, a
+ * non-finite number, a projection that is not a cylinder), -EDOM (the marks
+ * do not determine the fit: all on one spot or one vertical line). On error
+ * p and r are unchanged. */
+int fit_place(struct project *p, const float *pos, const uint32_t *verts, const double *px,
+	      uint32_t n, double huber_mm, struct fit_place_result *r, struct errbuf *eb);
+
+/* Applies r's scale to positions in place (nverts points). */
+void fit_place_apply_scale(const struct fit_place_result *r, float *pos, uint32_t nverts);
+
+/* The distances of the n marked vertices (positions pos) to their rays
+ * under projection p. huber_mm as above (only for nsuspect). Returns 0 or
+ * -EDOM (a pixel has no ray). */
+int fit_ray_distances(const struct project *p, const float *pos, const uint32_t *verts,
+		      const double *px, uint32_t n, double huber_mm, struct fit_ray_stats *st,
+		      double *dist_mm);
+
+/* The point of the ray (origin o, unit direction d) nearest to q. */
+void fit_ray_closest(const double o[3], const double d[3], const double q[3], double out[3]);
+
+#endif

@@ -1,0 +1,64 @@
+/* freeform.h - the third fit stage: free-form deformation of the whole mesh to the marks.
+ *
+ * Every marked vertex is pulled to a target (for the fit: the point of its
+ * mark's ray nearest to where the vertex is, so the depth the image cannot
+ * tell comes from the current surface), and the rest of the mesh follows
+ * with the smoothest displacement field: d minimises
+ *     d^T L M^-1 L d  +  eps d^T M d  +  sum_marks w |d_i - g_i|^2
+ * (L: cotangent Laplacian with weights clamped at 0, M: lumped vertex
+ * areas), a biharmonic field of the *displacement*, so the model's own
+ * details (lips, lids, nostrils) ride along unchanged where the field is
+ * smooth, which the method's organs need; as-rigid-as-possible would be
+ * iterative (too slow for the GUI's frame) and a plain Laplacian makes
+ * spikes at point constraints. eps sets how far a pull reaches
+ * (FREEFORM_REACH_MM): parts far from every mark (the back of the head,
+ * separate parts such as eyeballs or teeth without marks) stay. The matrix
+ * is built and factored once per mesh and set of marked vertices (SuiteSparse
+ * CHOLMOD, supernodal Cholesky); each new set of targets is a
+ * back-substitution. Displacement is bounded (FREEFORM_MAX_MM) and no
+ * triangle may flip against the rest mesh: otherwise the whole field is
+ * scaled back until it holds, and the report says by how much.
+ *
+ * One thread at a time per struct freeform.
+ */
+#ifndef HOST_FREEFORM_H
+#define HOST_FREEFORM_H
+
+#include <stdint.h>
+
+#include "common/errbuf.h"
+#include "host/mesh.h"
+
+#define FREEFORM_REACH_MM  60.0	/* decay length of a pull */
+#define FREEFORM_PIN       1e4	/* mark weight against the smoothness */
+#define FREEFORM_MAX_MM    40.0	/* largest displacement allowed */
+
+struct freeform;
+
+struct freeform_report {
+	uint32_t nmarks;
+	double max_disp_mm, mean_disp_mm;	/* over all vertices */
+	double max_mark_err_mm;		/* marked vertex to target after the solve */
+	double scale;			/* 1, or < 1 when the field was scaled back */
+	uint32_t flipped;		/* triangles flipped at scale 1 */
+};
+
+/* Builds the operator for mesh rest (positions copied; unit_mm used for the
+ * reach). NULL + errno (EINVAL: empty mesh, ENOMEM), words in eb. */
+struct freeform *freeform_new(const struct mesh *rest, struct errbuf *eb);
+void freeform_free(struct freeform *f);	/* accepts NULL */
+
+/* Sets the marked vertices (n, ids < nverts, duplicates merged) and factors.
+ * Does nothing when the set is the one already factored. Returns 0, -EINVAL,
+ * -EDOM (the factorisation failed), -ENOMEM. */
+int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n,
+		       struct errbuf *eb);
+
+/* Solves for targets tgt (3 * n model-space points, in the order of the
+ * verts given to freeform_set_marks) from base positions base (3 * nverts:
+ * the mesh to deform, same topology as rest) into out (3 * nverts; may be
+ * base). Returns 0, -EINVAL (no marks set), -EDOM. */
+int freeform_solve(struct freeform *f, const float *base, const double *tgt, float *out,
+		   struct freeform_report *r, struct errbuf *eb);
+
+#endif
