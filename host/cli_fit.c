@@ -16,7 +16,7 @@ static const char fit_usage[] =
 	"SYNOPSIS\n"
 	"    scanfit fit [--model M [--annotations A]] --texture T [--meta F]\n"
 	"                [--correspondences C | --auto] [--param CURVE.NAME=V]...\n"
-	"                --out SESSION [--json]\n\n"
+	"                [--stages LIST] [--huber MM] --out SESSION [--json]\n\n"
 	"    Fits the model to the texture and saves the session.\n"
 	"    -m, --model M            model file (OBJ, PLY, glTF, thesis .txt...; its\n"
 	"                             annotations are read from M.annot.json beside it);\n"
@@ -35,22 +35,41 @@ static const char fit_usage[] =
 	"                             (mouth_upper1 .. eye_left_lower) with NAME w_rel or\n"
 	"                             h_rel, or an organ (mouth, eye_right, eye_left) with\n"
 	"                             NAME l_scale (half-width factor)\n"
+	"        --stages LIST        the fit stages to run, comma-separated, in this\n"
+	"                             order whatever the order given: place (yaw, axis,\n"
+	"                             height, width/height/depth scale to the marks'\n"
+	"                             rays), shape (the head's proportions), deform\n"
+	"                             (free-form: the whole mesh follows the marks onto\n"
+	"                             their rays), templates (mouth and eye curves),\n"
+	"                             all; default place,deform,templates (shape is\n"
+	"                             experimental: see host/GEOMETRY.md). The texture\n"
+	"                             mapping from the fitted\n"
+	"                             model's own projection always follows\n"
+	"        --huber MM           robust loss threshold of place and shape: marks\n"
+	"                             farther than this from their rays pull less\n"
+	"                             (default 3 mm; 0.1..50)\n"
 	"    -o, --out SESSION        session file to write (JSON)\n"
 	"        --json               print the report as one JSON object (keys include\n"
-	"                             rms_px_before, rms_px_after, organs, method)\n"
+	"                             rms_px_before, rms_px_after, organs, method,\n"
+	"                             stages: per stage the marks' distance to their\n"
+	"                             rays in mm (median, max), the residual in px and\n"
+	"                             what it changed; patch_correction_px: what the\n"
+	"                             Delaunay patches still correct, mean and max)\n"
 	"    Without correspondences and without --auto, a texture WITH scan metadata\n"
 	"    is mapped by the metric cylinder alone, and the landmark positions it\n"
 	"    predicts are listed (and used as the feature points); a plain photo\n"
 	"    without correspondences is refused (exit 7).\n"
 	"    The report gives, per organ and overall, the RMS distance in texture\n"
 	"    pixels between where the model's feature vertices land and the marked\n"
-	"    points, before and after the template fit. Each organ's template\n"
+	"    points, before (the model as loaded, in the station's calibrated\n"
+	"    placement) and after the fit, and per stage what it did. Each organ's template\n"
 	"    change is bounded by the deformation's no-flip limits, and an organ\n"
 	"    whose fit would raise its own residual is left at rest (unless a\n"
 	"    --param sets it).\n";
 
 struct fit_opts {
-	const char *model, *annot, *texture, *meta, *corr, *out;
+	const char *model, *annot, *texture, *meta, *corr, *out, *stages;
+	double huber;
 	int no_meta, autolm, json;
 };
 
@@ -115,7 +134,17 @@ static void fit_print_text(const struct session *s, const char *out)
 	printf("texture: %s (%dx%d)%s%s\n", s->texture_path, s->texture.width, s->texture.height,
 	       s->has_meta ? ", scan metadata " : ", no scan metadata",
 	       s->has_meta ? s->meta_path : "");
-	printf("mapped through feature patches: %u of %u vertices\n", r->nmapped, r->mesh.nverts);
+	printf("mapped through feature patches: %u of %u vertices; patch correction at the marks "
+	       "mean %.2f px, max %.2f px\n", r->nmapped, r->mesh.nverts, r->patch_mean_px,
+	       r->patch_max_px);
+	if (s->st.ncorr)
+		printf("%-10s %11s %10s %8s  %s\n", "stage", "ray_med_mm", "ray_max_mm", "rms_px",
+		       "change");
+	for (int k = 0; s->st.ncorr && k < SESSION_STAGES; k++)
+		if (r->stage[k].ran)
+			printf("%-10s %11.2f %10.2f %8.2f  %s\n", session_stage_name((enum session_stage)k),
+			       r->stage[k].ray_median_mm, r->stage[k].ray_max_mm, r->stage[k].rms_px,
+			       r->stage[k].change);
 	if (r->nres) {
 		printf("%-12s %5s %14s %13s %12s\n", "residual", "n", "rms_px_before", "rms_px_after",
 		       "max_px_after");
@@ -152,6 +181,28 @@ static int fit_print_json(const struct session *s, const char *out, const double
 	} else {
 		cJSON_AddNullToObject(o, "rms_px_before");
 		cJSON_AddNullToObject(o, "rms_px_after");
+	}
+	if (s->st.ncorr) {
+		cJSON *pc = cJSON_AddObjectToObject(o, "patch_correction_px"), *b;
+		cJSON_AddNumberToObject(pc, "mean", r->patch_mean_px);
+		cJSON_AddNumberToObject(pc, "max", r->patch_max_px);
+		b = cJSON_AddObjectToObject(o, "unfitted");
+		cJSON_AddNumberToObject(b, "ray_median_mm", r->ray_median_mm_before);
+		cJSON_AddNumberToObject(b, "ray_max_mm", r->ray_max_mm_before);
+		a = cJSON_AddArrayToObject(o, "stages");
+		for (int k = 0; k < SESSION_STAGES; k++) {
+			cJSON *x = cJSON_CreateObject();
+			cJSON_AddItemToArray(a, x);
+			cJSON_AddStringToObject(x, "name", session_stage_name((enum session_stage)k));
+			cJSON_AddBoolToObject(x, "ran", r->stage[k].ran);
+			if (!r->stage[k].ran)
+				continue;
+			cJSON_AddNumberToObject(x, "ray_median_mm", r->stage[k].ray_median_mm);
+			cJSON_AddNumberToObject(x, "ray_max_mm", r->stage[k].ray_max_mm);
+			cJSON_AddNumberToObject(x, "rms_px", r->stage[k].rms_px);
+			cJSON_AddNumberToObject(x, "suspect_marks", r->stage[k].nsuspect);
+			cJSON_AddStringToObject(x, "change", r->stage[k].change);
+		}
 	}
 	a = cJSON_AddArrayToObject(o, "organs");
 	for (uint32_t i = 0; a && i + 1 < r->nres; i++) {
@@ -197,6 +248,8 @@ static int fit_parse(int argc, char **argv, struct fit_opts *o, struct session *
 		{ "param", required_argument, NULL, 'p' },
 		{ "out", required_argument, NULL, 'o' },
 		{ "json", no_argument, NULL, 'j' },
+		{ "stages", required_argument, NULL, 'S' },
+		{ "huber", required_argument, NULL, 'H' },
 		{ 0 }
 	};
 	int c, rc;
@@ -213,6 +266,16 @@ static int fit_parse(int argc, char **argv, struct fit_opts *o, struct session *
 		case 'A': o->autolm = 1; break;
 		case 'o': o->out = optarg; break;
 		case 'j': o->json = 1; break;
+		case 'S': o->stages = optarg; break;
+		case 'H': {
+			char *end;
+			o->huber = strtod(optarg, &end);
+			if (end == optarg || *end || !isfinite(o->huber) || o->huber < 0.1 ||
+			    o->huber > 50)
+				return cli_usage_error("fit", "--huber takes millimetres from 0.1 to 50, "
+						       "not '%s'", optarg);
+			break;
+		}
 		case 'p':
 			if ((rc = fit_param(s, optarg)))
 				return rc;
@@ -264,6 +327,16 @@ static int fit_run(int argc, char **argv)
 	}
 	for (uint32_t i = 0; i < nkeep; i++)
 		session_set_tparam(s, keep[i].curve, keep[i].name, keep[i].value, NULL);
+	if (o.stages || o.huber > 0) {
+		uint32_t mask = SESSION_STAGES_DEFAULT;
+		rc = o.stages ? session_stages_parse(o.stages, &mask, &eb) : 0;
+		if (!rc)
+			rc = session_set_stages(s, mask, o.huber, &eb);
+		if (rc) {
+			code = cli_usage_error("fit", "--stages: %s", eb.msg);
+			goto out;
+		}
+	}
 	rc = session_load_texture(s, o.texture, o.no_meta ? "" : o.meta, &eb);
 	if (rc) {
 		code = cli_error("fit", cli_exit_for_input(rc), "%s", eb.msg);

@@ -10,7 +10,8 @@
 
 #define NP          7		/* yaw, axis_x, axis_z, height0, 3 log scales */
 #define ITER_MAX    60
-#define SCALE_PRIOR 10.0	/* mm of residual per unit of log scale */
+#define SCALE_PRIOR 10.0	/* mm of residual per unit of log height scale */
+#define SCALE_ISO   40.0	/* ... per unit of log width or depth against height */
 #define START_TRIES 11		/* axis depth starts tried */
 #define START_SPAN_MM 160.0	/* ... over this span behind the marks */
 
@@ -77,68 +78,54 @@ int fit_ray_distances(const struct project *p, const float *pos, const uint32_t 
 	return 0;
 }
 
-/* A mark's ray in the station's world frame (mm; x, z horizontal with angle
- * atan2(x, z), y the height): it depends on the scan metadata only, not on
- * the pose being fitted. */
-struct wray {
-	double o[3], d[3];
-};
-
-static void world_ray(const struct project *p, const double px[2], struct wray *r)
+void fit_px_to_mm(const struct project *p, double k[2])
 {
-	double a = (p->start_deg + px[0] * p->deg_per_column) * M_PI / 180;
-	double h = p->row0_height_mm - px[1] * p->mm_per_row, len;
+	double R = p->cam_radius_mm;
 
-	if (p->cam_radius_mm > 0) {
-		r->o[0] = p->cam_radius_mm * sin(a);
-		r->o[1] = p->cam_height_mm;
-		r->o[2] = p->cam_radius_mm * cos(a);
-		r->d[0] = -r->o[0];
-		r->d[1] = h - r->o[1];
-		r->d[2] = -r->o[2];
-	} else {
-		r->o[0] = 0;
-		r->o[1] = h;
-		r->o[2] = 0;
-		r->d[0] = sin(a);
-		r->d[1] = 0;
-		r->d[2] = cos(a);
-	}
-	len = sqrt(r->d[0] * r->d[0] + r->d[1] * r->d[1] + r->d[2] * r->d[2]);
-	for (int k = 0; k < 3; k++)
-		r->d[k] /= len;
+	k[0] = p->deg_per_column * M_PI / 180 * FIT_FACE_RADIUS_MM;
+	k[1] = p->mm_per_row * (R > 0 ? (R - FIT_FACE_RADIUS_MM) / R : 1.0);
 }
 
 struct place_prob {
 	const struct project *p;
 	const float *pos;
 	const uint32_t *verts;
-	const struct wray *rays;
+	const double *px;
 	uint32_t n;
 	double c[3];			/* scale centre */
 	double huber;
+	double k[2];			/* mm per px at the face */
 };
 
-/* Residual vector (mm) of mark i under parameters x. */
-static void place_residual(const struct place_prob *pr, const double *x, uint32_t i, double e[3])
+/* The projection with pose x (yaw in radians, axis, height of y = 0). */
+static void place_pose(const struct place_prob *pr, const double *x, struct project *q)
+{
+	*q = *pr->p;
+	q->yaw_deg = x[0] * 180 / M_PI;
+	q->axis_x = x[1];
+	q->axis_z = x[2];
+	q->height0_mm = x[3];
+	q->height_scale = 1.0;
+	q->xc = (q->yaw_deg - q->start_deg) / q->deg_per_column;
+}
+
+/* Reprojection error (px, scaled to mm at the face) of mark i under x:
+ * pixels, not distance to the ray, because every ray of a column passes
+ * through the axis and a model shrunk onto the axis would be "near" all of
+ * them. */
+static void place_residual(const struct place_prob *pr, const double *x, uint32_t i, double e[2])
 {
 	const float *v = &pr->pos[3 * pr->verts[i]];
-	double cy = cos(x[0]), sy = sin(x[0]), q[3], w[3], u = pr->p->unit_mm, t = 0;
+	struct project q;
+	double m[3], px[2];
 
+	place_pose(pr, x, &q);
 	for (int k = 0; k < 3; k++)
-		q[k] = pr->c[k] + exp(x[4 + k]) * (v[k] - pr->c[k]);
-	{
-		double dx = q[0] - x[1], dz = q[2] - x[2];
-		w[0] = u * (cy * dx + sy * dz);
-		w[1] = x[3] + u * q[1];
-		w[2] = u * (-sy * dx + cy * dz);
-	}
-	for (int k = 0; k < 3; k++) {
-		w[k] -= pr->rays[i].o[k];
-		t += w[k] * pr->rays[i].d[k];
-	}
-	for (int k = 0; k < 3; k++)
-		e[k] = w[k] - t * pr->rays[i].d[k];
+		m[k] = pr->c[k] + exp(x[4 + k]) * (v[k] - pr->c[k]);
+	project_point_d(&q, m, px);
+	px[0] = project_unwrap_near(&q, pr->px[2 * i], px[0]) - px[0];
+	e[0] = -px[0] * pr->k[0];
+	e[1] = (px[1] - pr->px[2 * i + 1]) * pr->k[1];
 }
 
 static double place_cost(const struct place_prob *pr, const double *x)
@@ -146,13 +133,13 @@ static double place_cost(const struct place_prob *pr, const double *x)
 	double c = 0;
 
 	for (uint32_t i = 0; i < pr->n; i++) {
-		double e[3], r;
+		double e[2], r;
 		place_residual(pr, x, i, e);
-		r = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+		r = sqrt(e[0] * e[0] + e[1] * e[1]);
 		c += r <= pr->huber ? 0.5 * r * r : pr->huber * (r - 0.5 * pr->huber);
 	}
-	for (int k = 0; k < 3; k++)
-		c += 0.5 * SCALE_PRIOR * SCALE_PRIOR * x[4 + k] * x[4 + k];
+	c += 0.5 * SCALE_PRIOR * SCALE_PRIOR * x[5] * x[5];
+	c += 0.5 * SCALE_ISO * SCALE_ISO * ((x[4] - x[5]) * (x[4] - x[5]) + (x[6] - x[5]) * (x[6] - x[5]));
 	return c;
 }
 
@@ -177,27 +164,33 @@ static double place_solve(const struct place_prob *pr, double *x, int *iters)
 		double A[NP * NP] = { 0 }, b[NP] = { 0 }, dx[NP], xn[NP], step = 0, cn;
 
 		for (uint32_t i = 0; i < pr->n; i++) {
-			double e[3], J[3][NP], r, w;
+			double e[2], J[2][NP], r, w;
 			place_residual(pr, x, i, e);
 			for (int j = 0; j < NP; j++) {
-				double xp[NP], ep[3], em[3];
+				double xp[NP], ep[2], em[2];
 				memcpy(xp, x, sizeof(xp));
 				xp[j] += steps[j];
 				place_residual(pr, xp, i, ep);
 				xp[j] -= 2 * steps[j];
 				place_residual(pr, xp, i, em);
-				for (int k = 0; k < 3; k++)
+				for (int k = 0; k < 2; k++)
 					J[k][j] = (ep[k] - em[k]) / (2 * steps[j]);
 			}
-			r = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+			r = sqrt(e[0] * e[0] + e[1] * e[1]);
 			w = r <= pr->huber ? 1.0 : pr->huber / r;
-			for (int k = 0; k < 3; k++)
+			for (int k = 0; k < 2; k++)
 				linalg_normal_add(A, b, J[k], -e[k], w, NP);
 		}
-		for (int k = 0; k < 3; k++) {
+		{
 			double row[NP] = { 0 };
-			row[4 + k] = SCALE_PRIOR;
-			linalg_normal_add(A, b, row, -SCALE_PRIOR * x[4 + k], 1.0, NP);
+			row[5] = SCALE_PRIOR;
+			linalg_normal_add(A, b, row, -SCALE_PRIOR * x[5], 1.0, NP);
+			for (int k = 4; k <= 6; k += 2) {
+				memset(row, 0, sizeof(row));
+				row[k] = SCALE_ISO;
+				row[5] = -SCALE_ISO;
+				linalg_normal_add(A, b, row, -SCALE_ISO * (x[k] - x[5]), 1.0, NP);
+			}
 		}
 		for (;;) {
 			double Ad[NP * NP];
@@ -239,8 +232,8 @@ void fit_place_apply_scale(const struct fit_place_result *r, float *pos, uint32_
 int fit_place(struct project *p, const float *pos, const uint32_t *verts, const double *px,
 	      uint32_t n, double huber_mm, struct fit_place_result *r, struct errbuf *eb)
 {
-	struct place_prob pr = { p, pos, verts, NULL, n, { 0 }, huber_mm > 0 ? huber_mm : FIT_HUBER_MM };
-	struct wray *rays;
+	struct place_prob pr = { p, pos, verts, px, n, { 0 }, huber_mm > 0 ? huber_mm : FIT_HUBER_MM,
+				 { 0, 0 } };
 	double best[NP] = { 0 }, bestc = INFINITY, hmean = 0, ymin = INFINITY, ymax = -INFINITY;
 	int iters = 0;
 	struct project q;
@@ -250,30 +243,22 @@ int fit_place(struct project *p, const float *pos, const uint32_t *verts, const 
 	if (n < FIT_PLACE_MIN)
 		return errbuf_set(eb, -EINVAL, "placement: needs at least %d marks, %u given",
 				  FIT_PLACE_MIN, n);
-	rays = calloc(n, sizeof(*rays));
-	if (!rays)
-		return errbuf_set(eb, -ENOMEM, "placement: out of memory");
+	fit_px_to_mm(p, pr.k);
 	for (uint32_t i = 0; i < n; i++) {
 		const float *v = &pos[3 * verts[i]];
 		if (!isfinite(px[2 * i]) || !isfinite(px[2 * i + 1]) || !isfinite(v[0]) ||
-		    !isfinite(v[1]) || !isfinite(v[2])) {
-			free(rays);
+		    !isfinite(v[1]) || !isfinite(v[2]))
 			return errbuf_set(eb, -EINVAL, "placement: mark %u (vertex %u) is not a finite "
 					  "number", i, verts[i]);
-		}
-		world_ray(p, &px[2 * i], &rays[i]);
 		for (int k = 0; k < 3; k++)
 			pr.c[k] += v[k] / n;
 		hmean += (p->row0_height_mm - px[2 * i + 1] * p->mm_per_row) / n;
 		ymin = fmin(ymin, v[1]);
 		ymax = fmax(ymax, v[1]);
 	}
-	if (!((ymax - ymin) * p->unit_mm > 1.0)) {
-		free(rays);
+	if (!((ymax - ymin) * p->unit_mm > 1.0))
 		return errbuf_set(eb, -EDOM, "placement: the marked vertices all lie at one height: "
 				  "they do not determine the height scale");
-	}
-	pr.rays = rays;
 	/* the axis somewhere behind the marks: try depths, keep the best */
 	for (int t = 0; t < START_TRIES; t++) {
 		double x[NP] = { 0 }, c;
@@ -288,11 +273,9 @@ int fit_place(struct project *p, const float *pos, const uint32_t *verts, const 
 			iters = it;
 		}
 	}
-	if (!isfinite(bestc)) {
-		free(rays);
+	if (!isfinite(bestc))
 		return errbuf_set(eb, -EDOM, "placement: the marks do not determine the placement "
 				  "(degenerate: too few distinct or all on one line)");
-	}
 	memset(r, 0, sizeof(*r));
 	q = *p;
 	fit_ray_distances(&q, pos, verts, px, n, pr.huber, &r->before, NULL);
@@ -327,6 +310,5 @@ int fit_place(struct project *p, const float *pos, const uint32_t *verts, const 
 		free(iv);
 	}
 	*p = q;
-	free(rays);
 	return 0;
 }

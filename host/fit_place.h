@@ -5,9 +5,14 @@
  * separately in width (x), height (y) and depth (z) about the centroid of its
  * marked vertices, so that every marked vertex lies as close as possible to
  * the ray of its mark (host/project.h, project_ray): the distance in
- * millimetres, minimised by Gauss-Newton with a Huber loss (iteratively
+ * millimetres as reprojection errors (pixels converted to mm at the face,
+ * FIT_FACE_RADIUS_MM from the axis), minimised by Gauss-Newton with a Huber loss (iteratively
  * reweighted), so that a few bad marks pull less. The scales are bounded to
- * [FIT_PLACE_SCALE_MIN, FIT_PLACE_SCALE_MAX] and weakly held at 1.
+ * [FIT_PLACE_SCALE_MIN, FIT_PLACE_SCALE_MAX] and weakly held at 1. A slit
+ * scan sees angles: a scale of width and depth together about the axis
+ * changes no column and rows only through the camera's perspective, so
+ * width and depth are also held weakly to the height scale (which the rows
+ * measure in mm).
  *
  * A plain photo has no station geometry: its camera (DLT) is fitted instead
  * and the scale stays 1 (a single photo cannot separate scale from depth).
@@ -26,6 +31,7 @@
 #define FIT_PLACE_SCALE_MIN  0.7
 #define FIT_PLACE_SCALE_MAX  1.4
 #define FIT_HUBER_MM         3.0	/* default Huber threshold */
+#define FIT_FACE_RADIUS_MM   90.0	/* where pixel errors are converted to mm */
 
 /* Distances (mm) of the marked vertices to their rays. */
 struct fit_ray_stats {
@@ -62,6 +68,9 @@ void fit_place_apply_scale(const struct fit_place_result *r, float *pos, uint32_
 int fit_ray_distances(const struct project *p, const float *pos, const uint32_t *verts,
 		      const double *px, uint32_t n, double huber_mm, struct fit_ray_stats *st,
 		      double *dist_mm);
+
+/* Millimetres at the face per texture pixel in x (k[0]) and y (k[1]). */
+void fit_px_to_mm(const struct project *p, double k[2]);
 
 /* The point of the ray (origin o, unit direction d) nearest to q. */
 void fit_ray_closest(const double o[3], const double d[3], const double q[3], double out[3]);

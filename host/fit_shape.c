@@ -9,6 +9,7 @@
 
 #include "host/fit_place.h"
 #include "host/linalg.h"
+#include "host/project.h"
 
 #define HUBER_ROUNDS 4
 _Static_assert(FIT_SHAPE_MAX_MODES >= 17, "fit_shape_build adds up to 17 modes");
@@ -291,13 +292,30 @@ void fit_shape_apply(const struct fit_shape *fs, const double *coef, float *pos)
 	}
 }
 
+/* Reprojection error (px scaled to mm at the face) of mark i with the
+ * coefficients c; see fit_place.c for why pixels and not ray distances. */
+static void shape_residual(const struct fit_shape *fs, const struct project *p, const float *pos,
+			   uint32_t v, const double px[2], const double *c, const double k[2],
+			   double e[2])
+{
+	double m[3], q[2];
+
+	for (int a = 0; a < 3; a++) {
+		m[a] = pos[3 * v + a];
+		for (uint32_t j = 0; j < fs->nmodes; j++)
+			m[a] += c[j] * fs->d[(size_t)j * 3 * fs->nverts + 3 * v + a];
+	}
+	project_point_d(p, m, q);
+	e[0] = (q[0] - project_unwrap_near(p, px[0], q[0])) * k[0];
+	e[1] = (q[1] - px[1]) * k[1];
+}
+
 int fit_shape_solve(const struct fit_shape *fs, const struct project *p, const float *pos,
 		    const uint32_t *verts, const double *px, uint32_t n, double huber_mm,
 		    double *coef, struct errbuf *eb)
 {
 	uint32_t K = fs->nmodes;
-	double unit = p->kind == PROJECT_CYLINDER ? p->unit_mm : 1.0;
-	double *o, *dr;
+	double unit = p->kind == PROJECT_CYLINDER ? p->unit_mm : 1.0, k[2] = { 1, 1 };
 
 	if (huber_mm <= 0)
 		huber_mm = FIT_HUBER_MM;
@@ -307,58 +325,38 @@ int fit_shape_solve(const struct fit_shape *fs, const struct project *p, const f
 	memset(coef, 0, K * sizeof(double));
 	if (!K)
 		return 0;
-	o = malloc(6 * sizeof(double) * n);
-	if (!o)
-		return errbuf_set(eb, -ENOMEM, "shape: out of memory");
-	dr = o + 3 * n;
-	for (uint32_t i = 0; i < n; i++)
-		if (project_ray(p, &px[2 * i], &o[3 * i], &dr[3 * i])) {
-			free(o);
-			return errbuf_set(eb, -EDOM, "shape: mark %u has no ray", i);
-		}
+	if (p->kind == PROJECT_CYLINDER)
+		fit_px_to_mm(p, k);
 	for (int round = 0; round < HUBER_ROUNDS; round++) {
 		double A[FIT_SHAPE_MAX_MODES * FIT_SHAPE_MAX_MODES] = { 0 }, b[FIT_SHAPE_MAX_MODES] = { 0 };
 		double x[FIT_SHAPE_MAX_MODES];
 
 		for (uint32_t i = 0; i < n; i++) {
-			uint32_t v = verts[i];
-			const double *d = &dr[3 * i];
-			double q[3], e[3], t = 0, r = 0, w;
-			double J[3][FIT_SHAPE_MAX_MODES];
+			double e[2], r, w, J[2][FIT_SHAPE_MAX_MODES];
 
-			/* e = P (q(c) - o), P = I - d d^T; linear in the coefficients */
-			for (int k = 0; k < 3; k++) {
-				q[k] = pos[3 * v + k] - o[3 * i + k];
-				for (uint32_t j = 0; j < K; j++)
-					q[k] += coef[j] * fs->d[(size_t)j * 3 * fs->nverts + 3 * v + k];
-			}
-			for (int k = 0; k < 3; k++)
-				t += q[k] * d[k];
-			for (int k = 0; k < 3; k++) {
-				e[k] = (q[k] - t * d[k]) * unit;
-				r += e[k] * e[k];
-			}
-			r = sqrt(r);
+			shape_residual(fs, p, pos, verts[i], &px[2 * i], coef, k, e);
+			if (!isfinite(e[0]) || !isfinite(e[1]))
+				return errbuf_set(eb, -EDOM, "shape: mark %u does not project", i);
+			r = sqrt(e[0] * e[0] + e[1] * e[1]);
 			w = r <= huber_mm ? 1.0 : huber_mm / r;
 			for (uint32_t j = 0; j < K; j++) {
-				const float *m = &fs->d[(size_t)j * 3 * fs->nverts + 3 * v];
-				double tm = m[0] * d[0] + m[1] * d[1] + m[2] * d[2];
-				for (int k = 0; k < 3; k++)
-					J[k][j] = (m[k] - tm * d[k]) * unit;
+				double cp[FIT_SHAPE_MAX_MODES], ep[2], h = 1e-4 / unit * 10;
+				memcpy(cp, coef, K * sizeof(double));
+				cp[j] += h;
+				shape_residual(fs, p, pos, verts[i], &px[2 * i], cp, k, ep);
+				J[0][j] = (ep[0] - e[0]) / h;
+				J[1][j] = (ep[1] - e[1]) / h;
 			}
-			/* rows for the step from the current coefficients */
-			for (int k = 0; k < 3; k++)
-				linalg_normal_add(A, b, J[k], -e[k], w, K);
+			for (int a = 0; a < 2; a++)
+				linalg_normal_add(A, b, J[a], -e[a], w, K);
 		}
 		for (uint32_t j = 0; j < K; j++) {
 			double row[FIT_SHAPE_MAX_MODES] = { 0 }, g = 1.0 / (fs->mode[j].sigma * unit);
-			row[j] = g;		/* 1 mm of residual per sigma */
-			linalg_normal_add(A, b, row, -g * coef[j], 1.0, K);
+			row[j] = g * unit;	/* 1 mm of residual per sigma */
+			linalg_normal_add(A, b, row, -g * unit * coef[j], 1.0, K);
 		}
-		if (linalg_normal_solve(A, b, x, K)) {
-			free(o);
+		if (linalg_normal_solve(A, b, x, K))
 			return errbuf_set(eb, -EDOM, "shape: the marks do not determine the shape");
-		}
 		for (uint32_t j = 0; j < K; j++) {
 			coef[j] += x[j];
 			if (coef[j] < fs->mode[j].lo)
@@ -367,6 +365,5 @@ int fit_shape_solve(const struct fit_shape *fs, const struct project *p, const f
 				coef[j] = fs->mode[j].hi;
 		}
 	}
-	free(o);
 	return 0;
 }

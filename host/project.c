@@ -152,6 +152,26 @@ static void project_cyl(const struct project *p, const float pos[3],
 	px[1] = (p->row0_height_mm - h) / p->mm_per_row;
 }
 
+void project_point_d(const struct project *p, const double pos[3], double px[2])
+{
+	if (p->kind == PROJECT_CYLINDER) {
+		double dx = pos[0] - p->axis_x, dz = pos[2] - p->axis_z;
+		double a = atan2(dx, dz) * PROJECT_DEG;
+		double h = p->height0_mm + p->height_scale * pos[1] * p->unit_mm;
+
+		if (p->cam_radius_mm > 0)
+			h = project_axis_height(p, p->unit_mm * sqrt(dx * dx + dz * dz), h);
+		px[0] = p->xc + a / p->deg_per_column;
+		px[1] = (p->row0_height_mm - h) / p->mm_per_row;
+	} else {
+		const double *P = p->P;
+		double w = P[8] * pos[0] + P[9] * pos[1] + P[10] * pos[2] + P[11];
+
+		px[0] = (P[0] * pos[0] + P[1] * pos[1] + P[2] * pos[2] + P[3]) / w;
+		px[1] = (P[4] * pos[0] + P[5] * pos[1] + P[6] * pos[2] + P[7]) / w;
+	}
+}
+
 static void project_persp(const struct project *p, const float pos[3],
 			  double px[2])
 {

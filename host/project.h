@@ -95,6 +95,10 @@ int project_perspective_fit(struct project *p, uint32_t width, uint32_t height,
 /* Base mapping of one model point to (unwrapped) pixel coordinates. */
 void project_point(const struct project *p, const float pos[3], double px[2]);
 
+/* The same in double precision (for the fits' derivatives); agrees with
+ * project_point to float rounding. */
+void project_point_d(const struct project *p, const double pos[3], double px[2]);
+
 /* Same for n points (pos 3*n floats, px 2*n doubles). */
 void project_points(const struct project *p, const float *pos, uint32_t n,
 		    double *px);

@@ -65,10 +65,14 @@ enum session_stage {
 	SESSION_STAGE_TEMPLATES, SESSION_STAGES
 };
 #define SESSION_STAGES_ALL ((1u << SESSION_STAGES) - 1)
+/* What runs unless the user chooses: every stage but shape, whose landmark
+ * modes lowered the pixel residual but raised the 3D landmark error on the
+ * truth subjects (make bench-fit); it stays available (--stages all). */
+#define SESSION_STAGES_DEFAULT (SESSION_STAGES_ALL & ~(1u << SESSION_STAGE_SHAPE))
 
 /* Which stages run, and their parameters (part of the undoable state). */
 struct session_stages {
-	uint32_t mask;			/* bit (1 << enum session_stage) */
+	uint32_t mask;			/* bit (1 << enum session_stage); 0: default */
 	double huber_mm;		/* robust loss threshold; 0: FIT_HUBER_MM */
 };
 

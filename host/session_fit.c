@@ -653,7 +653,11 @@ static int stage_shape(struct session *s, struct fit_ctx *c, struct project *p, 
 	return rc;
 }
 
-/* Every marked vertex to the point of its ray nearest to it; the mesh follows. */
+/* Every marked vertex to the point of its ray nearest to where it is (the
+ * depth the image cannot tell comes from the current surface); the mesh
+ * follows. (Tried: the ray's first hit on the current surface instead; on
+ * the truth subjects of make bench-fit it raised the median landmark error
+ * 0.90 -> 1.33 mm.) */
 static int stage_deform(struct session *s, struct fit_ctx *c, const struct project *p,
 			struct session_stage_report *r, struct errbuf *eb)
 {
@@ -774,7 +778,7 @@ static int session_fit_mode(struct session *s, int full, struct errbuf *eb)
 	struct session_stage_report rep[SESSION_STAGES];
 	struct fit_ray_stats before = { 0 };
 	struct session_fitcache *fc;
-	uint32_t mask = s->st.stages.mask ? s->st.stages.mask : SESSION_STAGES_ALL;
+	uint32_t mask = s->st.stages.mask ? s->st.stages.mask : SESSION_STAGES_DEFAULT;
 	int rc;
 
 	memset(&c, 0, sizeof(c));
