@@ -1,22 +1,21 @@
 /* fit_shape.h - the second fit stage: the head's shape space, fitted to the marks.
  *
- * The default head is parametric (host/headgen.h), but regenerating it
- * changes its topology (and so the vertex ids that marks refer to), so the
- * shape space is expressed on the loaded mesh itself: each mode is a smooth
- * displacement field, built from the model's own landmarks, that changes one
- * named proportion of headgen.h by one model unit (eye spacing, nose length,
- * nose width and projection, mouth width and height, lip height, brow and eye
- * height, chin height, projection and width, jaw and face width, face depth).
- * Every field has compact support around its feature or a smooth ramp, so the
- * whole head (crown, jaw, nose, ears) follows without folds. It works for any
- * model with the 68 landmarks (the ICT head too): a mode whose landmarks are
- * missing is left out.
+ * The built-in head is parametric (host/headgen.h): its 18 proportions (head
+ * height, width, depth, face, jaw and chin width, eye spacing, ...). How its
+ * 68 landmarks move per centimetre of each is taken from the generator
+ * itself at build time (host/headgen_basis.h), since regenerating the head
+ * at fit time would change its topology and so the vertex ids that marks
+ * refer to. Each mode is that landmark motion extended over the whole mesh
+ * by the smoothest (biharmonic) field through it (host/freeform.h), so the
+ * jaw, the nose, the crown near the face and the ears follow. The same modes
+ * serve any model with the 68 landmarks (the ICT head too): scaled by its eye
+ * spacing against the built-in head's, a proportion's mode is expressed in
+ * the model's units.
  *
- * Fit: with the placement fixed, the mode coefficients minimise the marked
- * vertices' distances to their rays (linear least squares, Huber weights,
- * a weak prior that holds each proportion near the model's own), bounded to
- * +-FIT_SHAPE_BOUND_REL of each proportion (and, for the built-in head, to
- * headgen_params_check's adult ranges).
+ * Fit: with the placement fixed, the mode coefficients minimise the marks'
+ * reprojection errors (Gauss-Newton, Huber weights), with a prior of
+ * FIT_SHAPE_SIGMA_REL of each proportion, bounded to headgen_params_check's
+ * adult ranges.
  *
  * One thread at a time per struct fit_shape.
  */
@@ -31,13 +30,13 @@
 #include "host/project.h"
 
 #define FIT_SHAPE_MAX_MODES  20
-#define FIT_SHAPE_BOUND_REL  0.30
+#define FIT_SHAPE_SIGMA_REL  0.07	/* prior standard deviation of a proportion */
 #define FIT_SHAPE_NAME_MAX   24
 #define FIT_SHAPE_MIN        6	/* marks the shape fit needs */
 
 struct fit_shape_mode {
-	char name[FIT_SHAPE_NAME_MAX];	/* headgen.h's name where there is one */
-	double measure;			/* the proportion on the model (model units) */
+	char name[FIT_SHAPE_NAME_MAX];	/* headgen.h's name */
+	double measure;			/* the proportion at rest (model units) */
 	double lo, hi;			/* bounds of the coefficient (model units) */
 	double sigma;			/* prior standard deviation (model units) */
 };
@@ -48,10 +47,10 @@ struct fit_shape {
 	float *d;			/* nmodes * 3 * nverts displacements per unit */
 };
 
-/* Builds the modes for mesh m with annotations a (landmarks needed: the eye
- * corners and lids 36-47, nose 30/33, mouth 48-59, chin 8, jaw 1/4/12/15;
- * missing ones drop the modes that use them). Returns 0, -EINVAL (no eye
- * landmarks: nothing to build on), -ENOMEM. */
+/* Builds the modes for mesh m with annotations a (the eye landmarks 36-47
+ * and at least FIT_SHAPE_MIN landmarks needed; the modes move the known
+ * ones). Factors a deformation of m: build once per model. Returns 0,
+ * -EINVAL (landmarks missing), -EDOM, -ENOMEM. */
 int fit_shape_build(struct fit_shape *fs, const struct mesh *m, const struct annotations *a,
 		    struct errbuf *eb);
 void fit_shape_free(struct fit_shape *fs);	/* accepts NULL */

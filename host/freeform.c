@@ -195,10 +195,48 @@ static int cmp_u32(const void *a, const void *b)
 	return (x > y) - (x < y);
 }
 
+/* Builds K + the marks' weights and factors it. */
+static int refactor(struct freeform *f, struct errbuf *eb)
+{
+	cholmod_sparse *A, *D = cholmod_spzeros(f->nverts, f->nverts, f->nmarks, CHOLMOD_REAL, &f->cc);
+	double one[2] = { 1, 0 };
+
+	if (!D)
+		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
+	{
+		int *Dp = D->p, *Di = D->i;
+		double *Dx = D->x;
+		uint32_t q = 0;
+		for (uint32_t j = 0; j < f->nverts; j++) {
+			Dp[j] = (int)q;
+			if (q < f->nmarks && f->marks[q] == j) {
+				Di[q] = (int)j;
+				Dx[q] = FREEFORM_PIN * f->kscale;
+				q++;
+			}
+		}
+		Dp[f->nverts] = (int)q;
+		D->stype = 1;
+	}
+	A = cholmod_add(f->K, D, one, one, 1, 1, &f->cc);
+	cholmod_free_sparse(&D, &f->cc);
+	if (!A)
+		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
+	if (!f->F)
+		f->F = cholmod_analyze(A, &f->cc);
+	if (!f->F || !cholmod_factorize(A, f->F, &f->cc) || f->cc.status != CHOLMOD_OK) {
+		cholmod_free_sparse(&A, &f->cc);
+		cholmod_free_factor(&f->F, &f->cc);
+		f->nmarks = 0;
+		return errbuf_set(eb, -EDOM, "free-form: the factorisation failed");
+	}
+	cholmod_free_sparse(&A, &f->cc);
+	return 0;
+}
+
 int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n, struct errbuf *eb)
 {
 	uint32_t *m, nm = 0, *slot;
-	cholmod_sparse *A = NULL, *D = NULL;
 
 	if (!n)
 		return errbuf_set(eb, -EINVAL, "free-form: no marked vertices");
@@ -226,54 +264,18 @@ int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n, st
 		uint32_t *hit = bsearch(&verts[i], m, nm, sizeof(uint32_t), cmp_u32);
 		slot[i] = (uint32_t)(hit - m);
 	}
+	free(f->slot);
+	f->slot = slot;
+	f->ngiven = n;
 	if (f->F && nm == f->nmarks && !memcmp(m, f->marks, nm * sizeof(uint32_t))) {
-		free(f->slot);
-		f->slot = slot;
-		f->ngiven = n;
 		free(m);
 		return 0;
 	}
 	cholmod_free_factor(&f->F, &f->cc);
 	free(f->marks);
-	free(f->slot);
 	f->marks = m;
 	f->nmarks = nm;
-	f->slot = slot;
-	f->ngiven = n;
-	D = cholmod_spzeros(f->nverts, f->nverts, nm, CHOLMOD_REAL, &f->cc);
-	if (!D)
-		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
-	{
-		int *Dp = D->p, *Di = D->i;
-		double *Dx = D->x;
-		uint32_t q = 0;
-		for (uint32_t j = 0; j < f->nverts; j++) {
-			Dp[j] = (int)q;
-			if (q < nm && m[q] == j) {
-				Di[q] = (int)j;
-				Dx[q] = FREEFORM_PIN * f->kscale;
-				q++;
-			}
-		}
-		Dp[f->nverts] = (int)q;
-		D->stype = 1;
-	}
-	{
-		double one[2] = { 1, 0 };
-		A = cholmod_add(f->K, D, one, one, 1, 1, &f->cc);
-	}
-	cholmod_free_sparse(&D, &f->cc);
-	if (!A)
-		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
-	f->F = cholmod_analyze(A, &f->cc);
-	if (!f->F || !cholmod_factorize(A, f->F, &f->cc) || f->cc.status != CHOLMOD_OK) {
-		cholmod_free_sparse(&A, &f->cc);
-		cholmod_free_factor(&f->F, &f->cc);
-		f->nmarks = 0;
-		return errbuf_set(eb, -EDOM, "free-form: the factorisation failed");
-	}
-	cholmod_free_sparse(&A, &f->cc);
-	return 0;
+	return refactor(f, eb);
 }
 
 static void tri_normal(const float *pos, const uint32_t *t, double n[3])
@@ -290,6 +292,25 @@ static void tri_normal(const float *pos, const uint32_t *t, double n[3])
 	n[2] = u[0] * v[1] - u[1] * v[0];
 }
 
+/* A needle: its smallest altitude under FREEFORM_SLIVER of its longest
+ * edge. Its normal turns over under any shear of a fraction of a
+ * millimetre, which is no fold anyone sees, so it is not counted. */
+static int sliver(const float *pos, const uint32_t *t)
+{
+	double n[3], l2max = 0, area2;
+
+	tri_normal(pos, t, n);
+	area2 = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);	/* twice the area */
+	for (int k = 0; k < 3; k++) {
+		const float *a = &pos[3 * t[k]], *b = &pos[3 * t[(k + 1) % 3]];
+		double l2 = (a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+			    (a[2] - b[2]) * (a[2] - b[2]);
+		l2max = l2 > l2max ? l2 : l2max;
+	}
+	/* smallest altitude = 2 area / longest edge */
+	return area2 < FREEFORM_SLIVER * l2max;
+}
+
 static uint32_t count_flips(const struct freeform *f, const float *base, const float *def)
 {
 	uint32_t nf = 0;
@@ -298,59 +319,147 @@ static uint32_t count_flips(const struct freeform *f, const float *base, const f
 		double a[3], b[3];
 		tri_normal(base, &f->tris[3 * t], a);
 		tri_normal(def, &f->tris[3 * t], b);
-		if (a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0)
+		if (a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < 0 && !sliver(base, &f->tris[3 * t]))
 			nf++;
 	}
 	return nf;
 }
 
+/* Solves with the current weights into the displacement x (3 columns). */
+static cholmod_dense *solve_once(struct freeform *f, const float *base, const double *tgt)
+{
+	cholmod_dense *B = cholmod_zeros(f->nverts, 3, CHOLMOD_REAL, &f->cc), *X;
+	uint32_t n = f->nverts, *cnt;
+	double *bx, *acc;
+
+	if (!B)
+		return NULL;
+	bx = B->x;
+	cnt = calloc(f->nmarks, sizeof(uint32_t));
+	acc = calloc(3 * (size_t)f->nmarks, sizeof(double));
+	if (!cnt || !acc) {
+		free(cnt);
+		free(acc);
+		cholmod_free_dense(&B, &f->cc);
+		return NULL;
+	}
+	/* duplicates of a vertex: their targets averaged */
+	for (uint32_t i = 0; i < f->ngiven; i++) {
+		uint32_t s = f->slot[i];
+		for (int k = 0; k < 3; k++)
+			acc[3 * s + k] += tgt[3 * i + k];
+		cnt[s]++;
+	}
+	for (uint32_t s = 0; s < f->nmarks; s++) {
+		uint32_t v = f->marks[s];
+		double w = FREEFORM_PIN * f->kscale;
+		for (int k = 0; k < 3; k++)
+			bx[v + (size_t)k * n] = w * (acc[3 * s + k] / cnt[s] - base[3 * v + k]);
+	}
+	free(cnt);
+	free(acc);
+	X = cholmod_solve(CHOLMOD_A, f->F, B, &f->cc);
+	cholmod_free_dense(&B, &f->cc);
+	return X;
+}
+
+/* Damps the displacement xx (3 columns of n) smoothly to zero around the
+ * triangles that fold in def: a vertex at distance d from the nearest folded
+ * triangle keeps (d / radius)^2 of it (all of it from radius on). Returns
+ * how many triangles folded. */
+static uint32_t damp_folds(const struct freeform *f, const float *base, const float *def,
+			   double *xx, double radius)
+{
+	uint32_t n = f->nverts, nf = 0, nc = 0;
+	double *c = NULL;
+
+	for (uint32_t t = 0; t < f->ntris; t++) {
+		const uint32_t *tr = &f->tris[3 * t];
+		double a[3], b[3];
+		tri_normal(base, tr, a);
+		tri_normal(def, tr, b);
+		if (a[0] * b[0] + a[1] * b[1] + a[2] * b[2] >= 0 || sliver(base, tr))
+			continue;
+		nf++;
+		double *cc = realloc(c, 3 * sizeof(double) * (nc + 1));
+		if (!cc)
+			break;
+		c = cc;
+		for (int q = 0; q < 3; q++)
+			c[3 * nc + q] = (base[3 * tr[0] + q] + base[3 * tr[1] + q] + base[3 * tr[2] + q]) / 3;
+		nc++;
+	}
+	for (uint32_t i = 0; i < n && nc; i++) {
+		const float *p = &base[3 * i];
+		double d2 = INFINITY, g;
+		for (uint32_t j = 0; j < nc; j++) {
+			double e = (p[0] - c[3 * j]) * (p[0] - c[3 * j]) +
+				   (p[1] - c[3 * j + 1]) * (p[1] - c[3 * j + 1]) +
+				   (p[2] - c[3 * j + 2]) * (p[2] - c[3 * j + 2]);
+			d2 = e < d2 ? e : d2;
+		}
+		if (d2 >= radius * radius)
+			continue;
+		g = d2 / (radius * radius);
+		for (int k = 0; k < 3; k++)
+			xx[i + (size_t)k * n] *= g;
+	}
+	free(c);
+	return nf;
+}
+
+int freeform_solve_linear(struct freeform *f, const float *base, const double *tgt, float *out,
+			  struct errbuf *eb)
+{
+	cholmod_dense *X;
+	const double *xx;
+	uint32_t n = f->nverts;
+
+	if (!f->F || !f->nmarks)
+		return errbuf_set(eb, -EINVAL, "free-form: no marked vertices set");
+	X = solve_once(f, base, tgt);
+	if (!X)
+		return errbuf_set(eb, -EDOM, "free-form: the solve failed");
+	xx = X->x;
+	for (uint32_t i = 0; i < n; i++)
+		for (int k = 0; k < 3; k++)
+			out[3 * i + k] = (float)(base[3 * i + k] + xx[i + (size_t)k * n]);
+	cholmod_free_dense(&X, &f->cc);
+	return 0;
+}
+
 int freeform_solve(struct freeform *f, const float *base, const double *tgt, float *out,
 		   struct freeform_report *r, struct errbuf *eb)
 {
-	cholmod_dense *B, *X;
-	double *bx, *xx, w = FREEFORM_PIN * f->kscale, scale = 1, maxd = 0, sumd = 0, maxe = 0;
-	uint32_t n = f->nverts, flips0 = 0;
+	cholmod_dense *X;
+	double *xx, scale = 1, maxd = 0, sumd = 0, maxe = 0;
+	uint32_t n = f->nverts, flips0 = 0, ndamp = 0;
 	float *tmp;
 
 	if (!f->F || !f->nmarks)
 		return errbuf_set(eb, -EINVAL, "free-form: no marked vertices set");
-	B = cholmod_zeros(n, 3, CHOLMOD_REAL, &f->cc);
-	if (!B)
-		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
-	bx = B->x;
-	/* duplicates of a vertex: their targets averaged */
-	{
-		uint32_t *cnt = calloc(f->nmarks, sizeof(uint32_t));
-		double *acc = calloc(3 * (size_t)f->nmarks, sizeof(double));
-		if (!cnt || !acc) {
-			free(cnt);
-			free(acc);
-			cholmod_free_dense(&B, &f->cc);
-			return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
-		}
-		for (uint32_t i = 0; i < f->ngiven; i++) {
-			uint32_t s = f->slot[i];
-			for (int k = 0; k < 3; k++)
-				acc[3 * s + k] += tgt[3 * i + k];
-			cnt[s]++;
-		}
-		for (uint32_t s = 0; s < f->nmarks; s++) {
-			uint32_t v = f->marks[s];
-			for (int k = 0; k < 3; k++)
-				bx[v + (size_t)k * n] = w * (acc[3 * s + k] / cnt[s] - base[3 * v + k]);
-		}
-		free(cnt);
-		free(acc);
-	}
-	X = cholmod_solve(CHOLMOD_A, f->F, B, &f->cc);
-	cholmod_free_dense(&B, &f->cc);
-	if (!X)
-		return errbuf_set(eb, -EDOM, "free-form: the solve failed");
-	xx = X->x;
 	tmp = malloc(3 * sizeof(float) * n);
-	if (!tmp) {
-		cholmod_free_dense(&X, &f->cc);
+	if (!tmp)
 		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
+	X = solve_once(f, base, tgt);
+	if (!X) {
+		free(tmp);
+		return errbuf_set(eb, -EDOM, "free-form: the solve failed");
+	}
+	xx = X->x;
+	for (int round = 0; round <= FREEFORM_DAMP_ROUNDS; round++) {
+		uint32_t nf;
+		for (uint32_t i = 0; i < n; i++)
+			for (int k = 0; k < 3; k++)
+				tmp[3 * i + k] = (float)(base[3 * i + k] + xx[i + (size_t)k * n]);
+		if (round == FREEFORM_DAMP_ROUNDS)
+			break;
+		nf = damp_folds(f, base, tmp, xx, (round + 1) * FREEFORM_DAMP_MM / f->unit_mm);
+		if (!round)
+			flips0 = nf;
+		if (!nf)
+			break;
+		ndamp++;
 	}
 	for (int step = 0; step <= SCALE_STEPS; step++) {
 		uint32_t nf;
@@ -365,8 +474,6 @@ int freeform_solve(struct freeform *f, const float *base, const double *tgt, flo
 			maxd = fmax(maxd, sqrt(d2));
 		}
 		nf = count_flips(f, base, tmp);
-		if (!step)
-			flips0 = nf;
 		if ((!nf && maxd * f->unit_mm <= FREEFORM_MAX_MM) || step == SCALE_STEPS)
 			break;
 		scale *= maxd * f->unit_mm > FREEFORM_MAX_MM && !nf
@@ -397,6 +504,7 @@ int freeform_solve(struct freeform *f, const float *base, const double *tgt, flo
 		r->max_mark_err_mm = maxe * f->unit_mm;
 		r->scale = scale;
 		r->flipped = flips0;
+		r->ndamped = ndamp;
 	}
 	return 0;
 }

@@ -16,8 +16,12 @@
  * is built and factored once per mesh and set of marked vertices (SuiteSparse
  * CHOLMOD, supernodal Cholesky); each new set of targets is a
  * back-substitution. Displacement is bounded (FREEFORM_MAX_MM) and no
- * triangle may flip against the rest mesh: otherwise the whole field is
- * scaled back until it holds, and the report says by how much.
+ * triangle may flip against the base mesh (needles excepted, whose normal
+ * turns over under any shear: FREEFORM_SLIVER): where the field folds the
+ * mesh (a crease pulled across itself, say) it is damped smoothly to zero
+ * around the fold, over a radius that grows for a few rounds; what still
+ * folds, or exceeds the bound, scales the whole field back until it holds.
+ * The report says which happened, so the marks not reached are known.
  *
  * One thread at a time per struct freeform.
  */
@@ -32,6 +36,9 @@
 #define FREEFORM_REACH_MM  60.0	/* decay length of a pull */
 #define FREEFORM_PIN       1e4	/* mark weight against the smoothness */
 #define FREEFORM_MAX_MM    40.0	/* largest displacement allowed */
+#define FREEFORM_DAMP_MM   8.0	/* the field is damped this near a fold (x round) */
+#define FREEFORM_DAMP_ROUNDS 4
+#define FREEFORM_SLIVER    0.05	/* altitude / longest edge of a needle */
 
 struct freeform;
 
@@ -40,7 +47,8 @@ struct freeform_report {
 	double max_disp_mm, mean_disp_mm;	/* over all vertices */
 	double max_mark_err_mm;		/* marked vertex to target after the solve */
 	double scale;			/* 1, or < 1 when the field was scaled back */
-	uint32_t flipped;		/* triangles flipped at scale 1 */
+	uint32_t flipped;		/* triangles that flipped at full weights */
+	uint32_t ndamped;		/* damping rounds it took to unfold */
 };
 
 /* Builds the operator for mesh rest (positions copied; unit_mm used for the
@@ -60,5 +68,10 @@ int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n,
  * base). Returns 0, -EINVAL (no marks set), -EDOM. */
 int freeform_solve(struct freeform *f, const float *base, const double *tgt, float *out,
 		   struct freeform_report *r, struct errbuf *eb);
+
+/* The plain linear solve: no fold or bound checks, weights as they are
+ * (for building displacement modes, which are scaled down before use). */
+int freeform_solve_linear(struct freeform *f, const float *base, const double *tgt, float *out,
+			  struct errbuf *eb);
 
 #endif

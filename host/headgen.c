@@ -4,6 +4,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -34,38 +35,37 @@ void headgen_params_default(struct headgen_params *p)
 	p->resolution = 1;
 }
 
-struct range {
-	const char *name;
-	float v, lo, hi;
+#define HG_PARAM(n, lo, hi) { #n, offsetof(struct headgen_params, n), lo, hi }
+const struct headgen_param headgen_param_table[HEADGEN_NPARAMS] = {
+	HG_PARAM(head_height, 16, 30),
+	HG_PARAM(head_width, 11, 20),
+	HG_PARAM(head_depth, 15, 25),
+	HG_PARAM(face_width, 10, 18),
+	HG_PARAM(jaw_width, 7, 16),
+	HG_PARAM(chin_width, 1.5f, 7),
+	HG_PARAM(eye_spacing, 4.5f, 8.5f),
+	HG_PARAM(eye_width, 1.8f, 4),
+	HG_PARAM(eye_height, 0.4f, 1.6f),
+	HG_PARAM(nose_length, 3, 6.5f),
+	HG_PARAM(nose_width, 2.2f, 5.5f),
+	HG_PARAM(nose_projection, 1, 3.5f),
+	HG_PARAM(mouth_width, 3, 7.5f),
+	HG_PARAM(mouth_height, 0.8f, 3),
+	HG_PARAM(lip_fullness, 0.3f, 1.4f),
+	HG_PARAM(ear_size, 4, 8.5f),
+	HG_PARAM(neck_radius, 4, 8),
+	HG_PARAM(neck_length, 4, 14),
 };
 
 int headgen_params_check(const struct headgen_params *p, struct errbuf *eb)
 {
-	const struct range r[] = {
-		{ "head_height", p->head_height, 16, 30 },
-		{ "head_width", p->head_width, 11, 20 },
-		{ "head_depth", p->head_depth, 15, 25 },
-		{ "face_width", p->face_width, 10, 18 },
-		{ "jaw_width", p->jaw_width, 7, 16 },
-		{ "chin_width", p->chin_width, 1.5f, 7 },
-		{ "eye_spacing", p->eye_spacing, 4.5f, 8.5f },
-		{ "eye_width", p->eye_width, 1.8f, 4 },
-		{ "eye_height", p->eye_height, 0.4f, 1.6f },
-		{ "nose_length", p->nose_length, 3, 6.5f },
-		{ "nose_width", p->nose_width, 2.2f, 5.5f },
-		{ "nose_projection", p->nose_projection, 1, 3.5f },
-		{ "mouth_width", p->mouth_width, 3, 7.5f },
-		{ "mouth_height", p->mouth_height, 0.8f, 3 },
-		{ "lip_fullness", p->lip_fullness, 0.3f, 1.4f },
-		{ "ear_size", p->ear_size, 4, 8.5f },
-		{ "neck_radius", p->neck_radius, 4, 8 },
-		{ "neck_length", p->neck_length, 4, 14 },
-	};
-
-	for (size_t i = 0; i < sizeof(r) / sizeof(r[0]); i++)
-		if (!(r[i].v >= r[i].lo && r[i].v <= r[i].hi))
+	for (int i = 0; i < HEADGEN_NPARAMS; i++) {
+		const struct headgen_param *r = &headgen_param_table[i];
+		float v = *(const float *)((const char *)p + r->offset);
+		if (!(v >= r->lo && v <= r->hi))
 			return errbuf_set(eb, -EINVAL, "headgen: %s = %g cm is outside %g..%g",
-					  r[i].name, r[i].v, r[i].lo, r[i].hi);
+					  r->name, v, r->lo, r->hi);
+	}
 	if (p->resolution < 1 || p->resolution > 4)
 		return errbuf_set(eb, -EINVAL, "headgen: resolution %d is outside 1..4", p->resolution);
 	if (p->eye_spacing + p->eye_width > p->face_width - 2.5f)

@@ -25,6 +25,8 @@
 #ifndef HOST_HEADGEN_H
 #define HOST_HEADGEN_H
 
+#include <stddef.h>
+
 #include "common/errbuf.h"
 #include "host/annot.h"
 #include "host/mesh.h"
@@ -51,6 +53,22 @@ struct headgen_params {
 	float neck_length;	/* below the chin */
 	int resolution;		/* 1 = default density (>= 3000 vertices), 2 = finer... */
 };
+
+/* The proportions above (all but resolution), their names and the adult
+ * ranges headgen_params_check allows, in the struct's order. */
+#define HEADGEN_NPARAMS 18
+struct headgen_param {
+	const char *name;
+	size_t offset;			/* of the float in struct headgen_params */
+	float lo, hi;			/* cm */
+};
+extern const struct headgen_param headgen_param_table[HEADGEN_NPARAMS];
+
+/* The proportion i of p (i < HEADGEN_NPARAMS). */
+static inline float *headgen_param_ref(struct headgen_params *p, int i)
+{
+	return (float *)((char *)p + headgen_param_table[i].offset);
+}
 
 /* Fills p with the proportions of a neutral adult. */
 void headgen_params_default(struct headgen_params *p);

@@ -33,7 +33,30 @@ CPPFLAGS  += $(call pkg_cflags,$(HOST_PKGS))
 HOST_LIBS := $(call pkg_libs,$(HOST_PKGS)) -lcholmod -lstdc++
 LIBHOST   := $(BUILDDIR)/libhost.a
 
-$(LIBHOST): $(call obj,$(HOST_SRCS))
+# The landmark basis of the built-in head's proportions is generated at
+# build time by a tool made of the head generator's own objects
+# (host/gen/headgen_basis_gen.c), so it always follows host/headgen*.c.
+HEADGEN_BASIS_GEN := $(BUILDDIR)/gen/headgen_basis_gen
+HEADGEN_BASIS_C   := $(BUILDDIR)/gen/headgen_basis.c
+HEADGEN_BASIS_O   := $(OBJDIR)/gen/headgen_basis.o
+HEADGEN_GEN_OBJS  := $(call obj,host/gen/headgen_basis_gen.c host/headgen.c host/headgen_shape.c \
+	host/headgen_annot.c host/mesh_weld.c host/mesh.c host/annot.c)
+
+$(HEADGEN_BASIS_GEN): $(HEADGEN_GEN_OBJS) $(LIBCOMMON)
+	@mkdir -p $(dir $@)
+	$(if $(Q),@echo "  LD      $@")
+	$(Q)$(CC) $(LDFLAGS) -o $@ $(link_inputs) $(LDLIBS)
+
+$(HEADGEN_BASIS_C): $(HEADGEN_BASIS_GEN)
+	$(if $(Q),@echo "  GEN     $@")
+	$(Q)$(HEADGEN_BASIS_GEN) $@.tmp && mv $@.tmp $@
+
+$(HEADGEN_BASIS_O): $(HEADGEN_BASIS_C)
+	@mkdir -p $(dir $@)
+	$(if $(Q),@echo "  CC      $<")
+	$(Q)$(CC) $(CPPFLAGS) $(CFLAGS) -c -o $@ $<
+
+$(LIBHOST): $(call obj,$(HOST_SRCS)) $(HEADGEN_BASIS_O)
 	$(Q)rm -f $@ && ar rcs $@ $^
 
 $(BUILDDIR)/scanfit: $(call obj,$(HOST_CLI_SRCS)) $(LIBHOST) $(LIBCOMMON) $(OIIO_OBJ)

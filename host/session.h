@@ -68,7 +68,7 @@ enum session_stage {
 /* What runs unless the user chooses: every stage but shape, whose landmark
  * modes lowered the pixel residual but raised the 3D landmark error on the
  * truth subjects (make bench-fit); it stays available (--stages all). */
-#define SESSION_STAGES_DEFAULT (SESSION_STAGES_ALL & ~(1u << SESSION_STAGE_SHAPE))
+#define SESSION_STAGES_DEFAULT SESSION_STAGES_ALL
 
 /* Which stages run, and their parameters (part of the undoable state). */
 struct session_stages {

@@ -23,6 +23,8 @@ struct session_fitcache {
 	const float *model_pos;		/* identity of the model it was built for */
 	uint32_t nverts;
 	struct freeform *ff;
+	struct fit_shape shape;		/* the shape modes of the model */
+	int have_shape;
 	int have_base;
 	struct mesh base;		/* after placement and shape */
 	struct project proj;
@@ -33,6 +35,7 @@ void session_fitcache_free(struct session_fitcache *fc)
 	if (!fc)
 		return;
 	freeform_free(fc->ff);
+	fit_shape_free(&fc->shape);
 	mesh_free(&fc->base);
 	free(fc);
 }
@@ -607,27 +610,34 @@ static int cmp_abs_desc(const void *a, const void *b, void *ctx)
 }
 
 static int stage_shape(struct session *s, struct fit_ctx *c, struct project *p, int place,
-		       struct session_stage_report *r, struct errbuf *eb)
+			struct session_stage_report *r, struct errbuf *eb)
 {
-	struct fit_shape fs;
+	struct session_fitcache *fc = fitcache_get(s);
+	struct fit_shape *fs;
 	double coef[FIT_SHAPE_MAX_MODES], total[FIT_SHAPE_MAX_MODES] = { 0 };
 	struct errbuf e2;
-	int rc, order[FIT_SHAPE_MAX_MODES];
+	int rc = 0, order[FIT_SHAPE_MAX_MODES];
 	size_t o = 0;
 
 	if (!s->has_annot)
 		return errbuf_set(eb, -EINVAL, "shape: the model has no annotations (landmarks)");
-	rc = fit_shape_build(&fs, &c->work, &s->annot, &e2);
-	if (rc)
-		return errbuf_set(eb, rc, "%s", e2.msg);
+	if (!fc)
+		return errbuf_set(eb, -ENOMEM, "shape: out of memory");
+	if (!fc->have_shape) {
+		rc = fit_shape_build(&fc->shape, &s->model, &s->annot, &e2);
+		if (rc)
+			return errbuf_set(eb, rc, "%s", e2.msg);
+		fc->have_shape = 1;
+	}
+	fs = &fc->shape;
 	for (int round = 0; round < 2 && !rc; round++) {
-		rc = fit_shape_solve(&fs, p, c->work.pos, c->verts, c->px, c->nf, c->huber, coef, &e2);
+		rc = fit_shape_solve(fs, p, c->work.pos, c->verts, c->px, c->nf, c->huber, coef, &e2);
 		if (rc) {
 			errbuf_set(eb, rc, "%s", e2.msg);
 			break;
 		}
-		fit_shape_apply(&fs, coef, c->work.pos);
-		for (uint32_t k = 0; k < fs.nmodes; k++)
+		fit_shape_apply(fs, coef, c->work.pos);
+		for (uint32_t k = 0; k < fs->nmodes; k++)
 			total[k] += coef[k];
 		if (place && p->kind == PROJECT_CYLINDER) {
 			struct fit_place_result pr;
@@ -641,15 +651,15 @@ static int stage_shape(struct session *s, struct fit_ctx *c, struct project *p, 
 	if (!rc) {
 		double unit = c->work.unit_mm > 0 ? c->work.unit_mm : 1;
 		stage_report(r, c, p, &c->work);
-		for (uint32_t k = 0; k < fs.nmodes; k++)
+		for (uint32_t k = 0; k < fs->nmodes; k++)
 			order[k] = (int)k;
-		qsort_r(order, fs.nmodes, sizeof(int), cmp_abs_desc, total);
-		o = (size_t)snprintf(r->change, sizeof(r->change), "%u proportions; largest:", fs.nmodes);
-		for (uint32_t k = 0; k < fs.nmodes && k < 5 && o < sizeof(r->change); k++)
+		qsort_r(order, fs->nmodes, sizeof(int), cmp_abs_desc, total);
+		o = (size_t)snprintf(r->change, sizeof(r->change), "%u proportions; largest:",
+				     fs->nmodes);
+		for (uint32_t k = 0; k < fs->nmodes && k < 5 && o < sizeof(r->change); k++)
 			o += (size_t)snprintf(r->change + o, sizeof(r->change) - o, " %s %+.1f mm",
-					      fs.mode[order[k]].name, total[order[k]] * unit);
+					      fs->mode[order[k]].name, total[order[k]] * unit);
 	}
-	fit_shape_free(&fs);
 	return rc;
 }
 
@@ -699,7 +709,12 @@ static int stage_deform(struct session *s, struct fit_ctx *c, const struct proje
 		snprintf(r->change, sizeof(r->change), "%u marked vertices pulled onto their rays; "
 			 "displacement max %.2f mm, mean %.2f mm; %s", fr.nmarks, fr.max_disp_mm,
 			 fr.mean_disp_mm, fr.scale < 1 ? "scaled back (flips or bound)" :
+			 fr.ndamped ? "no triangle flipped after damping the field near folds" :
 			 "no triangle flipped");
+		if (fr.ndamped)
+			snprintf(r->change + strlen(r->change), sizeof(r->change) - strlen(r->change),
+				 " (%u triangles folded undamped; %u rounds, mark error up to %.1f mm)",
+				 fr.flipped, fr.ndamped, fr.max_mark_err_mm);
 		if (fr.scale < 1)
 			snprintf(r->change + strlen(r->change), sizeof(r->change) - strlen(r->change),
 				 " x%.2f: %u triangles would flip", fr.scale, fr.flipped);
