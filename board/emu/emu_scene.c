@@ -122,6 +122,12 @@ bool emu_subject_shade(const struct emu_subject *s, const double org[3], const d
 	return emu_mesh_shade(s->mesh, org, dir, rgb);
 }
 
+bool emu_subject_hit(const struct emu_subject *s, const double org[3], const double dir[3],
+		     double *t)
+{
+	return s->kind == SUBJ_MESH && emu_mesh_hit(s->mesh, org, dir, t);
+}
+
 uint8_t emu_encode(float v)
 {
 	float x = v * 255.0f + 0.5f;

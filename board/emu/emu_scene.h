@@ -60,6 +60,12 @@ void emu_subject_free(struct emu_subject *s);
 bool emu_subject_shade(const struct emu_subject *s, const double org[3], const double dir[3],
 		       float rgb[3]);
 
+/* Distance along the unit ray to the nearest surface of a mesh subject
+ * (what the camera sees there; for visibility tests). False if nothing is
+ * hit or s is not a mesh subject. */
+bool emu_subject_hit(const struct emu_subject *s, const double org[3], const double dir[3],
+		     double *t);
+
 /* Analytic surface colour of a calibration cylinder at angle phi (deg) and
  * absolute height z (mm; not relative to z0, so the pattern does not depend
  * on where the cylinder ends); false for other subjects. */

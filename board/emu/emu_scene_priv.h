@@ -22,6 +22,8 @@ double emu_target_marker(double phi_deg);
 /* emu_subject_mesh.c */
 bool emu_mesh_shade(const struct emu_mesh_subject *m, const double org[3], const double dir[3],
 		    float rgb[3]);
+bool emu_mesh_hit(const struct emu_mesh_subject *m, const double o[3], const double d[3],
+		  double *t);
 void emu_mesh_subject_free(struct emu_mesh_subject *m);
 
 #endif

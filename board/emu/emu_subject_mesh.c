@@ -187,14 +187,16 @@ static void tex_sample(const struct image *img, double u, double v, float rgb[3]
 		}
 }
 
-bool emu_mesh_shade(const struct emu_mesh_subject *m, const double o[3], const double d[3],
-		    float rgb[3])
+/* Nearest triangle hit along the ray: its index (UINT32_MAX if none),
+ * distance in *t and barycentrics in *bu, *bv. */
+static uint32_t mesh_nearest(const struct emu_mesh_subject *m, const double o[3], const double d[3],
+			     double *t, double *bu, double *bv)
 {
 	uint32_t stack[64], sp = 0, best = UINT32_MAX;
-	double inv[3], tbest = DBL_MAX, bu = 0, bv = 0;
+	double inv[3], tbest = DBL_MAX;
 
 	if (!m || !m->nnodes)
-		return false;
+		return UINT32_MAX;
 	for (int k = 0; k < 3; k++)
 		inv[k] = 1 / (fabs(d[k]) > 1e-12 ? d[k] : 1e-12);
 	stack[sp++] = 0;
@@ -205,13 +207,13 @@ bool emu_mesh_shade(const struct emu_mesh_subject *m, const double o[3], const d
 			continue;
 		if (n->count) {
 			for (uint32_t i = n->first; i < n->first + n->count; i++) {
-				double u, v, t = tri_hit(m->v + 9 * (size_t)m->order[i], o, d, &u, &v);
+				double u, v, th = tri_hit(m->v + 9 * (size_t)m->order[i], o, d, &u, &v);
 
-				if (t > 0 && t < tbest) {
-					tbest = t;
+				if (th > 0 && th < tbest) {
+					tbest = th;
 					best = m->order[i];
-					bu = u;
-					bv = v;
+					*bu = u;
+					*bv = v;
 				}
 			}
 		} else if (sp + 2 <= 64) {
@@ -219,6 +221,24 @@ bool emu_mesh_shade(const struct emu_mesh_subject *m, const double o[3], const d
 			stack[sp++] = n->right;
 		}
 	}
+	*t = tbest;
+	return best;
+}
+
+bool emu_mesh_hit(const struct emu_mesh_subject *m, const double o[3], const double d[3],
+		  double *t)
+{
+	double bu, bv;
+
+	return mesh_nearest(m, o, d, t, &bu, &bv) != UINT32_MAX;
+}
+
+bool emu_mesh_shade(const struct emu_mesh_subject *m, const double o[3], const double d[3],
+		    float rgb[3])
+{
+	double tbest = 0, bu = 0, bv = 0;
+	uint32_t best = mesh_nearest(m, o, d, &tbest, &bu, &bv);
+
 	if (best == UINT32_MAX)
 		return false;
 	double hit[3];

@@ -1,0 +1,269 @@
+/* fit_truth_main.c - `fit_truth`: makes one emulated subject of known
+ * geometry into a directory (mesh, landmark texture, the perfect station's
+ * scan and metadata, the landmarks' true positions and texture pixels, and
+ * correspondence files for scanfit). */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include <cjson/cJSON.h>
+
+#include "common/sha256.h"
+#include "tests/support/fit_truth.h"
+
+#define EXIT_SKIP 77	/* the ICT data is absent: nothing was made */
+
+static void usage(FILE *f)
+{
+	fprintf(f,
+		"fit_truth - make one emulated subject with known landmarks (the fit's truth)\n"
+		"\n"
+		"SYNOPSIS\n"
+		"    fit_truth --kind headgen|ict --seed N --out DIR [--shared DIR] [--columns N]\n"
+		"\n"
+		"    Writes into DIR (created if needed):\n"
+		"      subject.obj   the subject mesh (cm, +Y up, face +Z, per-corner UVs):\n"
+		"                    headgen: the generated head with every proportion the\n"
+		"                    default's times a factor in [0.88, 1.12] drawn from N;\n"
+		"                    ict: ICT-FaceKit generic + sum_k w_k (identity_k - generic),\n"
+		"                    k = 0..9, w_k ~ N(0, 1) drawn from N\n"
+		"      subject.png   its texture: skin, a green dot of radius %.1f mm around each\n"
+		"                    of the 68 landmarks, dark lines along the eye and lip contours\n"
+		"      texture.png   the perfect station's 360-degree scan of it (board/emu's\n"
+		"                    expected texture, default emulator station: camera 500 mm\n"
+		"                    from the axis, 1200 mm high, f 2.5 mm, 6 um pitch, 320 x 240,\n"
+		"                    slit 159+2; N columns x 240 rows)\n"
+		"      scan.json     its metadata (common/scanmeta.h) as the station writes it\n"
+		"      truth.json    per landmark: vertex, world position (mm, station frame, z\n"
+		"                    up on the axis), arm angle, texture pixel (x, y), visible\n"
+		"      corr68.json   scanfit correspondences: every visible landmark at its truth\n"
+		"      corr34.json   the same for the even landmark ids only\n"
+		"\n"
+		"OPTIONS\n"
+		"    --kind K        headgen or ict\n"
+		"    --seed N        the subject's seed (0..4294967295)\n"
+		"    --out DIR       output directory\n"
+		"    --shared DIR    directory holding data/ict-facekit (default $SHARED_DIR,\n"
+		"                    else ../shared)\n"
+		"    --columns N     scan columns per revolution (default %d)\n"
+		"    -h, --help      this text\n"
+		"\n"
+		"EXIT STATUS\n"
+		"    0 done, 2 bad usage, 1 failure, %d the ICT data is absent (skipped)\n",
+		FIT_TRUTH_DOT_MM, FIT_TRUTH_COLUMNS, EXIT_SKIP);
+}
+
+static int write_text(const char *dir, const char *name, const char *text)
+{
+	char path[4096];
+
+	snprintf(path, sizeof(path), "%s/%s", dir, name);
+	FILE *f = fopen(path, "w");
+	if (!f || fputs(text, f) < 0 || fputc('\n', f) < 0) {
+		fprintf(stderr, "fit_truth: %s: %s\n", path, strerror(errno));
+		if (f)
+			fclose(f);
+		return -EIO;
+	}
+	return fclose(f) ? -EIO : 0;
+}
+
+static int write_json(const char *dir, const char *name, cJSON *j)
+{
+	char *s = cJSON_Print(j);
+	int rc = s ? write_text(dir, name, s) : -ENOMEM;
+
+	free(s);
+	return rc;
+}
+
+static cJSON *vec3(const double v[3])
+{
+	return cJSON_CreateDoubleArray(v, 3);
+}
+
+static cJSON *corr_json(const struct fit_truth_landmark *l, int step)
+{
+	cJSON *j = cJSON_CreateObject(), *a = cJSON_AddArrayToObject(j, "correspondences");
+
+	for (int i = 0; i < ANNOT_LANDMARKS; i += step) {
+		if (!l[i].visible)
+			continue;
+		cJSON *c = cJSON_CreateObject();
+		cJSON_AddNumberToObject(c, "landmark", i);
+		cJSON_AddNumberToObject(c, "x", l[i].px);
+		cJSON_AddNumberToObject(c, "y", l[i].py);
+		cJSON_AddItemToArray(a, c);
+	}
+	return j;
+}
+
+static cJSON *truth_json(const struct fit_truth_subject *s, const struct scan_meta *m,
+			 const struct fit_truth_landmark *l)
+{
+	cJSON *j = cJSON_CreateObject(), *f, *a;
+
+	cJSON_AddStringToObject(j, "kind", s->kind == FIT_TRUTH_ICT ? "ict" : "headgen");
+	cJSON_AddNumberToObject(j, "seed", s->seed);
+	f = cJSON_AddObjectToObject(j, s->kind == FIT_TRUTH_ICT ? "identity_weights"
+								 : "headgen_factors");
+	for (int i = 0; i < s->nfactors; i++)
+		cJSON_AddNumberToObject(f, s->factor_names[i], s->factors[i]);
+	cJSON_AddNumberToObject(j, "unit_mm", s->mesh.unit_mm);
+	cJSON_AddNumberToObject(j, "centre_z_mm", m->camera.height_mm);
+	cJSON_AddStringToObject(j, "frame", "station: mm, z up on the arm's axis, angle 0 = +x "
+				"(the face), model (X, Y, Z) -> world (Z, X, Y) about the mesh's "
+				"bounding-box centre at centre_z_mm");
+	cJSON_AddStringToObject(j, "pixels", "x right, y down, pixel (i, j) covers [i, i+1) x "
+				"[j, j+1); column c centred at start_deg + (c + 0.5) deg_per_column");
+	a = cJSON_AddArrayToObject(j, "landmarks");
+	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
+		cJSON *e = cJSON_CreateObject();
+		cJSON_AddNumberToObject(e, "landmark", i);
+		cJSON_AddNumberToObject(e, "vertex", s->landmarks[i]);
+		cJSON_AddItemToObject(e, "world_mm", vec3(l[i].world));
+		double mp[3];
+		for (int k = 0; k < 3; k++)
+			mp[k] = s->mesh.pos[3 * (size_t)s->landmarks[i] + k];
+		cJSON_AddItemToObject(e, "model", vec3(mp));
+		cJSON_AddNumberToObject(e, "theta_deg", l[i].theta_deg);
+		cJSON_AddNumberToObject(e, "sensor_row", l[i].sensor_row);
+		cJSON_AddNumberToObject(e, "x", l[i].px);
+		cJSON_AddNumberToObject(e, "y", l[i].py);
+		cJSON_AddBoolToObject(e, "visible", l[i].visible);
+		if (isfinite(l[i].hit_gap_mm))
+			cJSON_AddNumberToObject(e, "hit_gap_mm", l[i].hit_gap_mm);
+		cJSON_AddItemToArray(a, e);
+	}
+	return j;
+}
+
+int main(int argc, char **argv)
+{
+	static const struct option opts[] = {
+		{ "kind", required_argument, NULL, 'k' }, { "seed", required_argument, NULL, 's' },
+		{ "out", required_argument, NULL, 'o' }, { "shared", required_argument, NULL, 'S' },
+		{ "columns", required_argument, NULL, 'c' }, { "help", no_argument, NULL, 'h' },
+		{ 0 } };
+	const char *kind = NULL, *out = NULL, *shared = NULL;
+	unsigned long seed = 0, columns = FIT_TRUTH_COLUMNS;
+	bool have_seed = false;
+	char *end;
+	int o;
+
+	while ((o = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+		switch (o) {
+		case 'k': kind = optarg; break;
+		case 'o': out = optarg; break;
+		case 'S': shared = optarg; break;
+		case 's':
+			errno = 0;
+			seed = strtoul(optarg, &end, 10);
+			if (errno || *end || !*optarg || seed > 0xffffffffUL) {
+				fprintf(stderr, "fit_truth: --seed %s: not a number 0..4294967295\n", optarg);
+				return 2;
+			}
+			have_seed = true;
+			break;
+		case 'c':
+			columns = strtoul(optarg, &end, 10);
+			if (*end || columns < 64 || columns > 16384) {
+				fprintf(stderr, "fit_truth: --columns %s: not a number 64..16384\n", optarg);
+				return 2;
+			}
+			break;
+		case 'h': usage(stdout); return 0;
+		default: usage(stderr); return 2;
+		}
+	}
+	if (!kind || !out || !have_seed || optind != argc ||
+	    (strcmp(kind, "headgen") && strcmp(kind, "ict"))) {
+		fprintf(stderr, "fit_truth: need --kind headgen|ict, --seed N and --out DIR "
+			"(fit_truth --help)\n");
+		return 2;
+	}
+	if (mkdir(out, 0755) && errno != EEXIST) {
+		fprintf(stderr, "fit_truth: %s: %s\n", out, strerror(errno));
+		return 1;
+	}
+
+	struct errbuf eb = { { 0 } };
+	struct fit_truth_subject s;
+	int rc = !strcmp(kind, "ict") ? fit_truth_subject_ict((unsigned)seed, shared, &s, &eb)
+				      : fit_truth_subject_headgen((unsigned)seed, &s, &eb);
+	if (rc == -ENOENT && !strcmp(kind, "ict")) {
+		fprintf(stderr, "fit_truth: skipped: %s\n", eb.msg);
+		return EXIT_SKIP;
+	}
+	if (rc) {
+		fprintf(stderr, "fit_truth: %s subject %lu: %s\n", kind, seed, eb.msg);
+		return 1;
+	}
+
+	char obj[4096], png[4096], scanpng[4096];
+	snprintf(obj, sizeof(obj), "%s/subject.obj", out);
+	snprintf(png, sizeof(png), "%s/subject.png", out);
+	snprintf(scanpng, sizeof(scanpng), "%s/texture.png", out);
+	struct image tex = { 0 }, scan = { 0 };
+	struct emu_subject *subj = NULL;
+	struct emu_optics op;
+	struct emu_render_opts ro;
+	struct scan_meta meta;
+	struct fit_truth_landmark lm[ANNOT_LANDMARKS];
+	uint8_t dig[SHA256_BYTES];
+	char *mj = NULL;
+
+	rc = -1;
+	fprintf(stderr, "fit_truth: %s subject %lu: %u vertices, %u triangles\n", kind, seed,
+		s.mesh.nverts, s.mesh.ntris);
+	if (fit_truth_write_obj(obj, &s.mesh, &eb) || fit_truth_paint(&s, FIT_TRUTH_TEX_SIZE, &tex) ||
+	    image_save(png, &tex, &eb))
+		goto out;
+	subj = emu_subject_mesh_new(obj, png, 1200, &eb);
+	if (!subj)
+		goto out;
+	fit_truth_station((unsigned)columns, &op, &ro, &meta);
+	fprintf(stderr, "fit_truth: scanning %lu x %u...\n", columns, op.height);
+	if (emu_expected_texture(subj, &op, &ro, meta.columns, meta.start_deg, meta.deg_per_column,
+				 fit_truth_blur_deg(&meta), &scan) ||
+	    image_save(scanpng, &scan, &eb))
+		goto out;
+	struct stat st;
+	if (stat(scanpng, &st) || sha256_file(scanpng, UINT64_MAX, dig)) {
+		errbuf_set(&eb, -EIO, "%s: cannot hash", scanpng);
+		goto out;
+	}
+	meta.texture_bytes = (uint64_t)st.st_size;
+	sha256_to_hex(dig, meta.texture_sha256);
+	meta.time_unix = 0;
+	if (scanmeta_validate(&meta, &eb) || scanmeta_to_json(&meta, &mj) ||
+	    write_text(out, "scan.json", mj))
+		goto out;
+	fit_truth_project(&s, subj, &op, &meta, lm);
+
+	int nvis = 0;
+	for (int i = 0; i < ANNOT_LANDMARKS; i++)
+		nvis += lm[i].visible;
+	cJSON *t = truth_json(&s, &meta, lm), *c68 = corr_json(lm, 1), *c34 = corr_json(lm, 2);
+	rc = write_json(out, "truth.json", t) || write_json(out, "corr68.json", c68) ||
+	     write_json(out, "corr34.json", c34);
+	cJSON_Delete(t);
+	cJSON_Delete(c68);
+	cJSON_Delete(c34);
+	if (!rc)
+		printf("fit_truth: %s: %s subject %lu, %d of 68 landmarks visible\n", out, kind, seed,
+		       nvis);
+out:
+	if (rc && eb.msg[0])
+		fprintf(stderr, "fit_truth: %s\n", eb.msg);
+	free(mj);
+	emu_subject_free(subj);
+	image_free(&tex);
+	image_free(&scan);
+	fit_truth_subject_free(&s);
+	return rc ? 1 : 0;
+}
