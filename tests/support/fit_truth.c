@@ -544,3 +544,39 @@ double fit_truth_find_dot(const struct image *tex, double px, double py, double 
 	}
 	return sw;
 }
+
+int fit_truth_check_dots(const struct image *tex, unsigned columns,
+			 const struct fit_truth_landmark lm[ANNOT_LANDMARKS],
+			 struct fit_truth_dot out[ANNOT_LANDMARKS])
+{
+	const double wx = FIT_TRUTH_DOT_WX, wy = FIT_TRUTH_DOT_WY;
+	int n = 0;
+
+	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
+		struct fit_truth_dot *d = &out[i];
+		bool isolated = lm[i].visible;
+
+		memset(d, 0, sizeof(*d));
+		for (int j = 0; j < ANNOT_LANDMARKS && isolated; j++) {
+			double dx = fabs(lm[j].px - lm[i].px);
+
+			dx = fmin(dx, columns - dx);
+			if (j != i && dx < wx + 4 && fabs(lm[j].py - lm[i].py) < wy + 3)
+				isolated = false;
+		}
+		if (!isolated)
+			continue;
+		d->weight = fit_truth_find_dot(tex, lm[i].px, lm[i].py, wx, wy, &d->cx, &d->cy);
+		d->checked = true;
+		if (d->weight > 0) {
+			double dx = fabs(d->cx - lm[i].px);
+
+			dx = fmin(dx, columns - dx);
+			d->err_px = hypot(dx, d->cy - lm[i].py);
+		} else {
+			d->err_px = INFINITY;
+		}
+		n++;
+	}
+	return n;
+}

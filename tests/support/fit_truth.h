@@ -100,4 +100,21 @@ void fit_truth_project(const struct fit_truth_subject *s, const struct emu_subje
 double fit_truth_find_dot(const struct image *tex, double px, double py, double wx, double wy,
 			  double *cx, double *cy);
 
+/* The dot check: for each visible landmark whose dot is isolated in the
+ * scan (no other landmark within the search window plus a dot's size), the
+ * centroid of its dot in tex and the offset from the truth pixel. columns:
+ * the scan's columns per revolution (x wraps). Returns how many were
+ * checked; out[i].checked says which. */
+#define FIT_TRUTH_DOT_WX 5.0	/* search half-window, px */
+#define FIT_TRUTH_DOT_WY 3.5
+struct fit_truth_dot {
+	bool checked;
+	double cx, cy;		/* centroid found */
+	double err_px;		/* distance from the truth pixel */
+	double weight;		/* summed dot fraction (about the dot's area in px) */
+};
+int fit_truth_check_dots(const struct image *tex, unsigned columns,
+			 const struct fit_truth_landmark lm[ANNOT_LANDMARKS],
+			 struct fit_truth_dot out[ANNOT_LANDMARKS]);
+
 #endif
