@@ -42,6 +42,8 @@ static void usage(FILE *f)
 		"                    up on the axis), arm angle, texture pixel (x, y), visible\n"
 		"      corr68.json   scanfit correspondences: every visible landmark at its truth\n"
 		"      corr34.json   the same for the even landmark ids only\n"
+		"      oracle.obj    the subject with the station's projection of each vertex as\n"
+		"                    its UV: a perfect fit (fit_eval gives it ~0 mm, ~0 px)\n"
 		"\n"
 		"OPTIONS\n"
 		"    --kind K        headgen or ict\n"
@@ -244,6 +246,10 @@ int main(int argc, char **argv)
 	    write_text(out, "scan.json", mj))
 		goto out;
 	fit_truth_project(&s, subj, &op, &meta, lm);
+	char oracle[4096];
+	snprintf(oracle, sizeof(oracle), "%s/oracle.obj", out);
+	if (fit_truth_write_oracle(oracle, &s, &op, &meta, &eb))
+		goto out;
 
 	int nvis = 0;
 	for (int i = 0; i < ANNOT_LANDMARKS; i++)

@@ -455,46 +455,54 @@ static double sensor_x_mm(const struct emu_optics *o, const double w[3], double 
 	return o->focal_mm * (d[0] * r[0] + d[1] * r[1]) / (d[0] * f[0] + d[1] * f[1]);
 }
 
-void fit_truth_project(const struct fit_truth_subject *s, const struct emu_subject *subj,
-		       const struct emu_optics *o, const struct scan_meta *meta,
-		       struct fit_truth_landmark out[ANNOT_LANDMARKS])
+void fit_truth_pixel(const struct emu_optics *o, const struct scan_meta *meta,
+		     const double w[3], double *theta_deg, double *row, double *px, double *py)
 {
 	const double p = o->pixel_pitch_um * 1e-3;
 	/* the slit's centre column: the texture samples its mean */
 	const double us = meta->camera.slit_x + meta->camera.slit_width / 2.0;
 	const double xs = (us - o->width / 2.0) * p;
+	/* the angle facing the point, then bisection for an off-centre slit:
+	 * sensor x falls as the arm turns past the point */
+	double th0 = atan2(w[1], w[0]) * 180 / M_PI;
+	double lo = th0 - 45, hi = th0 + 45;
+
+	for (int it = 0; it < 200 && hi - lo > 1e-12; it++) {
+		double mid = (lo + hi) / 2;
+
+		if (sensor_x_mm(o, w, mid) - xs > 0)
+			lo = mid;
+		else
+			hi = mid;
+	}
+	double th = (lo + hi) / 2, c[3], f[3], r[3], d[3];
+	camera_at(o, th, c, f, r);
+	for (int k = 0; k < 3; k++)
+		d[k] = w[k] - c[k];
+	double depth = d[0] * f[0] + d[1] * f[1];
+	double ys = o->focal_mm * d[2] / depth;
+	*theta_deg = fmod(fmod(th, 360) + 360, 360);
+	*row = o->height / 2.0 - ys / p;
+	double x = (*theta_deg - meta->start_deg) / meta->deg_per_column;
+	double span = meta->columns_per_rev ? meta->columns_per_rev : meta->columns;
+	*px = fmod(fmod(x, span) + span, span);
+	if (*px >= span - 1e-9)
+		*px = 0;
+	*py = *row;
+}
+
+void fit_truth_project(const struct fit_truth_subject *s, const struct emu_subject *subj,
+		       const struct emu_optics *o, const struct scan_meta *meta,
+		       struct fit_truth_landmark out[ANNOT_LANDMARKS])
+{
+	const double us = meta->camera.slit_x + meta->camera.slit_width / 2.0;
 
 	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
 		struct fit_truth_landmark *l = &out[i];
 
 		fit_truth_world(&s->mesh, o->height_mm, s->mesh.pos + 3 * (size_t)s->landmarks[i],
 				l->world);
-		/* the angle facing the point, then bisection for an off-centre slit:
-		 * sensor x grows as the arm turns past the point */
-		double th0 = atan2(l->world[1], l->world[0]) * 180 / M_PI;
-		double lo = th0 - 45, hi = th0 + 45;
-		for (int it = 0; it < 200 && hi - lo > 1e-12; it++) {
-			double mid = (lo + hi) / 2;
-
-			if (sensor_x_mm(o, l->world, mid) - xs > 0)
-				lo = mid;
-			else
-				hi = mid;
-		}
-		double th = (lo + hi) / 2, c[3], f[3], r[3], d[3];
-		camera_at(o, th, c, f, r);
-		for (int k = 0; k < 3; k++)
-			d[k] = l->world[k] - c[k];
-		double depth = d[0] * f[0] + d[1] * f[1];
-		double ys = o->focal_mm * d[2] / depth;
-		l->theta_deg = fmod(fmod(th, 360) + 360, 360);
-		l->sensor_row = o->height / 2.0 - ys / p;
-		double x = (l->theta_deg - meta->start_deg) / meta->deg_per_column;
-		double span = meta->columns_per_rev ? meta->columns_per_rev : meta->columns;
-		l->px = fmod(fmod(x, span) + span, span);
-		if (l->px >= span - 1e-9)
-			l->px = 0;
-		l->py = l->sensor_row;
+		fit_truth_pixel(o, meta, l->world, &l->theta_deg, &l->sensor_row, &l->px, &l->py);
 		/* occlusion: the emulator's own ray through that sensor point; a
 		 * ray exactly through a vertex or edge (the nose tip on the
 		 * symmetry plane) may slip between triangles, so a few rays
@@ -579,4 +587,42 @@ int fit_truth_check_dots(const struct image *tex, unsigned columns,
 		n++;
 	}
 	return n;
+}
+
+int fit_truth_write_oracle(const char *path, const struct fit_truth_subject *s,
+			   const struct emu_optics *o, const struct scan_meta *meta,
+			   struct errbuf *eb)
+{
+	const struct mesh *m = &s->mesh;
+	double span = meta->columns_per_rev ? meta->columns_per_rev : meta->columns;
+	float *uv = malloc(sizeof(float) * 2 * (m->nverts ? m->nverts : 1));
+	FILE *f;
+
+	if (!uv)
+		return -ENOMEM;
+	for (uint32_t v = 0; v < m->nverts; v++) {
+		double w[3], th, row, px, py;
+
+		fit_truth_world(m, o->height_mm, m->pos + 3 * (size_t)v, w);
+		fit_truth_pixel(o, meta, w, &th, &row, &px, &py);
+		uv[2 * v] = (float)(px / span);
+		uv[2 * v + 1] = (float)(1 - py / meta->rows);
+	}
+	if (!(f = fopen(path, "w"))) {
+		free(uv);
+		return errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
+	}
+	fprintf(f, "# fit_truth oracle: the subject with the station's projection as UVs\n");
+	for (uint32_t i = 0; i < m->nverts; i++)
+		fprintf(f, "v %.9g %.9g %.9g\n", m->pos[3 * i], m->pos[3 * i + 1], m->pos[3 * i + 2]);
+	for (uint32_t i = 0; i < m->nverts; i++)
+		fprintf(f, "vt %.9g %.9g\n", uv[2 * i], uv[2 * i + 1]);
+	for (uint32_t t = 0; t < m->ntris; t++)
+		fprintf(f, "f %u/%u %u/%u %u/%u\n", m->tris[3 * t] + 1, m->tris[3 * t] + 1,
+			m->tris[3 * t + 1] + 1, m->tris[3 * t + 1] + 1, m->tris[3 * t + 2] + 1,
+			m->tris[3 * t + 2] + 1);
+	free(uv);
+	if (fclose(f))
+		return errbuf_set(eb, -EIO, "%s: write failed", path);
+	return 0;
 }

@@ -87,6 +87,18 @@ double fit_truth_blur_deg(const struct scan_meta *m);
  * centre_z_mm, model (X, Y, Z) -> world (Z, X, Y), scaled to mm. */
 void fit_truth_world(const struct mesh *m, double centre_z_mm, const float p[3], double w[3]);
 
+/* Where the station sees world point w (mm): the arm angle at which it
+ * lies on the slit's centre column, its continuous sensor row, and its
+ * texture pixel (x wraps at the columns per revolution). No occlusion. */
+void fit_truth_pixel(const struct emu_optics *o, const struct scan_meta *meta,
+		     const double w[3], double *theta_deg, double *row, double *px, double *py);
+
+/* The oracle fit: the subject mesh with every vertex's UV its station
+ * projection (per vertex; a perfect fit to judge fit_eval by). */
+int fit_truth_write_oracle(const char *path, const struct fit_truth_subject *s,
+			   const struct emu_optics *o, const struct scan_meta *meta,
+			   struct errbuf *eb);
+
 /* The truth of the 68 landmarks of s in the scan described by (o, meta):
  * projection by the station's optics, visibility by the emulator's ray cast
  * on subj (the emulated subject built from the same mesh). */
