@@ -13,9 +13,11 @@
 #include <cjson/cJSON.h>
 
 #include "common/sha256.h"
+#include "host/mesh_io.h"
 #include "tests/support/fit_truth.h"
 
 #define EXIT_SKIP 77	/* the ICT data is absent: nothing was made */
+#define CHECK_MIN_DOTS 40	/* isolated dots a check needs */
 
 static void usage(FILE *f)
 {
@@ -24,6 +26,7 @@ static void usage(FILE *f)
 		"\n"
 		"SYNOPSIS\n"
 		"    fit_truth --kind headgen|ict --seed N --out DIR [--shared DIR] [--columns N]\n"
+		"    fit_truth --check DIR [--texture T] [--tolerance PX]\n"
 		"\n"
 		"    Writes into DIR (created if needed):\n"
 		"      subject.obj   the subject mesh (cm, +Y up, face +Z, per-corner UVs):\n"
@@ -45,6 +48,11 @@ static void usage(FILE *f)
 		"      oracle.obj    the subject with the station's projection of each vertex as\n"
 		"                    its UV: a perfect fit (fit_eval gives it ~0 mm, ~0 px)\n"
 		"\n"
+		"    --check finds each isolated visible landmark's dot in T (default\n"
+		"    DIR/texture.png; e.g. a real emulator scan of DIR/subject.obj wearing\n"
+		"    DIR/subject.png) near its truth pixel and prints the offsets; exit 0 if at\n"
+		"    least %d dots were checked and every one is within PX (default 1.0) px.\n"
+		"\n"
 		"OPTIONS\n"
 		"    --kind K        headgen or ict\n"
 		"    --seed N        the subject's seed (0..4294967295)\n"
@@ -56,7 +64,7 @@ static void usage(FILE *f)
 		"\n"
 		"EXIT STATUS\n"
 		"    0 done, 2 bad usage, 1 failure, %d the ICT data is absent (skipped)\n",
-		FIT_TRUTH_DOT_MM, FIT_TRUTH_COLUMNS, EXIT_SKIP);
+		FIT_TRUTH_DOT_MM, CHECK_MIN_DOTS, FIT_TRUTH_COLUMNS, EXIT_SKIP);
 }
 
 static int write_text(const char *dir, const char *name, const char *text)
@@ -144,14 +152,92 @@ static cJSON *truth_json(const struct fit_truth_subject *s, const struct scan_me
 	return j;
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+	double x = *(const double *)a, y = *(const double *)b;
+
+	return (x > y) - (x < y);
+}
+
+/* --check: the dots of T against DIR/truth.json. */
+static int check_dots(const char *dir, const char *texture, double tol)
+{
+	char path[4096], tpath[4096];
+	struct errbuf eb = { { 0 } };
+	struct image tex = { 0 };
+	struct fit_truth_landmark lm[ANNOT_LANDMARKS];
+	struct fit_truth_dot dots[ANNOT_LANDMARKS];
+	char *buf = NULL;
+	size_t len;
+	int n = 0, rc = 1;
+
+	memset(lm, 0, sizeof(lm));
+	snprintf(path, sizeof(path), "%s/truth.json", dir);
+	snprintf(tpath, sizeof(tpath), "%s/texture.png", dir);
+	if (!texture)
+		texture = tpath;
+	if (mesh_io_read_file(path, 1 << 24, &buf, &len, &eb) || image_load(texture, &tex, &eb)) {
+		fprintf(stderr, "fit_truth: %s\n", eb.msg);
+		free(buf);
+		return 1;
+	}
+	cJSON *j = cJSON_ParseWithLength(buf, len), *e;
+	free(buf);
+	cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(j, "landmarks")) {
+		const cJSON *x = cJSON_GetObjectItemCaseSensitive(e, "x");
+		const cJSON *y = cJSON_GetObjectItemCaseSensitive(e, "y");
+		if (n >= ANNOT_LANDMARKS || !cJSON_IsNumber(x) || !cJSON_IsNumber(y))
+			break;
+		lm[n].px = x->valuedouble;
+		lm[n].py = y->valuedouble;
+		lm[n].visible = cJSON_IsTrue(cJSON_GetObjectItemCaseSensitive(e, "visible"));
+		n++;
+	}
+	cJSON_Delete(j);
+	if (n != ANNOT_LANDMARKS) {
+		fprintf(stderr, "fit_truth: %s: not 68 landmarks with x, y\n", path);
+		image_free(&tex);
+		return 1;
+	}
+	int k = fit_truth_check_dots(&tex, (unsigned)tex.width, lm, dots), m = 0, worst = -1;
+	double errs[ANNOT_LANDMARKS], dx = 0, dy = 0;
+	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
+		if (!dots[i].checked)
+			continue;
+		if (worst < 0 || dots[i].err_px > dots[worst].err_px)
+			worst = i;
+		errs[m++] = dots[i].err_px;
+		if (isfinite(dots[i].err_px)) {
+			double ddx = dots[i].cx - lm[i].px;
+			ddx -= tex.width * round(ddx / tex.width);
+			dx += ddx / k;
+			dy += (dots[i].cy - lm[i].py) / k;
+		}
+	}
+	qsort(errs, m, sizeof(double), cmp_double);
+	if (m) {
+		printf("fit_truth: %s: %d isolated dots, offset from the truth %.3f px median, "
+		       "%.3f px max (landmark %d), mean (%+.3f, %+.3f) px\n", texture, k,
+		       errs[m / 2], errs[m - 1], worst, dx, dy);
+		rc = k >= CHECK_MIN_DOTS && errs[m - 1] <= tol ? 0 : 1;
+	} else {
+		printf("fit_truth: %s: no isolated dot to check\n", texture);
+	}
+	image_free(&tex);
+	return rc;
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
 		{ "kind", required_argument, NULL, 'k' }, { "seed", required_argument, NULL, 's' },
 		{ "out", required_argument, NULL, 'o' }, { "shared", required_argument, NULL, 'S' },
 		{ "columns", required_argument, NULL, 'c' }, { "help", no_argument, NULL, 'h' },
+		{ "check", required_argument, NULL, 'C' }, { "texture", required_argument, NULL, 'T' },
+		{ "tolerance", required_argument, NULL, 'L' },
 		{ 0 } };
-	const char *kind = NULL, *out = NULL, *shared = NULL;
+	const char *kind = NULL, *out = NULL, *shared = NULL, *check = NULL, *texture = NULL;
+	double tol = 1.0;
 	unsigned long seed = 0, columns = FIT_TRUTH_COLUMNS;
 	bool have_seed = false;
 	char *end;
@@ -178,10 +264,21 @@ int main(int argc, char **argv)
 				return 2;
 			}
 			break;
+		case 'C': check = optarg; break;
+		case 'T': texture = optarg; break;
+		case 'L':
+			tol = strtod(optarg, &end);
+			if (*end || !(tol > 0)) {
+				fprintf(stderr, "fit_truth: --tolerance %s: not a positive number\n", optarg);
+				return 2;
+			}
+			break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
 		}
 	}
+	if (check && optind == argc)
+		return check_dots(check, texture, tol);
 	if (!kind || !out || !have_seed || optind != argc ||
 	    (strcmp(kind, "headgen") && strcmp(kind, "ict"))) {
 		fprintf(stderr, "fit_truth: need --kind headgen|ict, --seed N and --out DIR "
