@@ -26,7 +26,7 @@ static void usage(FILE *f)
 		"\n"
 		"SYNOPSIS\n"
 		"    fit_truth --kind headgen|ict --seed N --out DIR [--shared DIR] [--columns N]\n"
-		"    fit_truth --check DIR [--texture T] [--tolerance PX]\n"
+		"    fit_truth --check DIR [--texture T] [--tolerance PX] [--verbose]\n"
 		"\n"
 		"    Writes into DIR (created if needed):\n"
 		"      subject.obj   the subject mesh (cm, +Y up, face +Z, per-corner UVs):\n"
@@ -51,7 +51,8 @@ static void usage(FILE *f)
 		"    --check finds each isolated visible landmark's dot in T (default\n"
 		"    DIR/texture.png; e.g. a real emulator scan of DIR/subject.obj wearing\n"
 		"    DIR/subject.png) near its truth pixel and prints the offsets; exit 0 if at\n"
-		"    least %d dots were checked and every one is within PX (default 1.0) px.\n"
+		"    least %d dots were checked and every one is within PX (default 1.0) px;\n"
+		"    --verbose lists every dot checked.\n"
 		"\n"
 		"OPTIONS\n"
 		"    --kind K        headgen or ict\n"
@@ -60,6 +61,10 @@ static void usage(FILE *f)
 		"    --shared DIR    directory holding data/ict-facekit (default $SHARED_DIR,\n"
 		"                    else ../shared)\n"
 		"    --columns N     scan columns per revolution (default %d)\n"
+		"    --check DIR     check DIR's truth against a scan's dots (see above)\n"
+		"    --texture T     the scan to check (default DIR/texture.png)\n"
+		"    --tolerance PX  largest dot offset accepted (default 1.0)\n"
+		"    --verbose       list every dot checked\n"
 		"    -h, --help      this text\n"
 		"\n"
 		"EXIT STATUS\n"
@@ -160,7 +165,7 @@ static int cmp_double(const void *a, const void *b)
 }
 
 /* --check: the dots of T against DIR/truth.json. */
-static int check_dots(const char *dir, const char *texture, double tol)
+static int check_dots(const char *dir, const char *texture, double tol, bool verbose)
 {
 	char path[4096], tpath[4096];
 	struct errbuf eb = { { 0 } };
@@ -204,6 +209,10 @@ static int check_dots(const char *dir, const char *texture, double tol)
 	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
 		if (!dots[i].checked)
 			continue;
+		if (verbose)
+			printf("landmark %2d: truth (%.2f, %.2f), dot (%.2f, %.2f), %.3f px, weight %.1f\n",
+			       i, lm[i].px, lm[i].py, dots[i].cx, dots[i].cy, dots[i].err_px,
+			       dots[i].weight);
 		if (worst < 0 || dots[i].err_px > dots[worst].err_px)
 			worst = i;
 		errs[m++] = dots[i].err_px;
@@ -234,10 +243,11 @@ int main(int argc, char **argv)
 		{ "out", required_argument, NULL, 'o' }, { "shared", required_argument, NULL, 'S' },
 		{ "columns", required_argument, NULL, 'c' }, { "help", no_argument, NULL, 'h' },
 		{ "check", required_argument, NULL, 'C' }, { "texture", required_argument, NULL, 'T' },
-		{ "tolerance", required_argument, NULL, 'L' },
+		{ "tolerance", required_argument, NULL, 'L' }, { "verbose", no_argument, NULL, 'v' },
 		{ 0 } };
 	const char *kind = NULL, *out = NULL, *shared = NULL, *check = NULL, *texture = NULL;
 	double tol = 1.0;
+	bool verbose = false;
 	unsigned long seed = 0, columns = FIT_TRUTH_COLUMNS;
 	bool have_seed = false;
 	char *end;
@@ -265,6 +275,7 @@ int main(int argc, char **argv)
 			}
 			break;
 		case 'C': check = optarg; break;
+		case 'v': verbose = true; break;
 		case 'T': texture = optarg; break;
 		case 'L':
 			tol = strtod(optarg, &end);
@@ -278,7 +289,7 @@ int main(int argc, char **argv)
 		}
 	}
 	if (check && optind == argc)
-		return check_dots(check, texture, tol);
+		return check_dots(check, texture, tol, verbose);
 	if (!kind || !out || !have_seed || optind != argc ||
 	    (strcmp(kind, "headgen") && strcmp(kind, "ict"))) {
 		fprintf(stderr, "fit_truth: need --kind headgen|ict, --seed N and --out DIR "

@@ -4,6 +4,7 @@
  * subject's geometry (host/headgen, host/mesh_io) and board/emu's optics. */
 #include "tests/support/fit_truth.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <stddef.h>
@@ -166,6 +167,65 @@ static int ict_add_mode(const char *path, const float *generic, float *pos, uint
 	return 0;
 }
 
+/* Drops the triangles of ICT-FaceKit's rendering aids (lacrimal fluid, eye
+ * blend, eye occlusion shells and eyelashes: see regions.json), which would
+ * be opaque to the emulator's camera; vertex ids stay as they are. */
+static int ict_drop_aids(const char *regions, struct mesh *m, struct errbuf *eb)
+{
+	static const char *const aids[] = { "lacrimal", "blend", "occlusion", "eyelash" };
+	uint8_t *drop = calloc((size_t)m->nverts + 1, 1);
+	char *buf;
+	size_t len;
+	int rc, nparts = 0;
+	const cJSON *e;
+
+	if (!drop)
+		return -ENOMEM;
+	if ((rc = mesh_io_read_file(regions, 1 << 22, &buf, &len, eb))) {
+		free(drop);
+		return rc;
+	}
+	cJSON *j = cJSON_ParseWithLength(buf, len);
+	free(buf);
+	cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(j, "parts")) {
+		const cJSON *n = cJSON_GetObjectItemCaseSensitive(e, "name");
+		const cJSON *r = cJSON_GetObjectItemCaseSensitive(e, "vertices");
+		char lower[64] = "";
+
+		if (!cJSON_IsString(n) || cJSON_GetArraySize(r) != 2)
+			continue;
+		nparts++;
+		for (size_t i = 0; n->valuestring[i] && i < sizeof(lower) - 1; i++)
+			lower[i] = (char)tolower((unsigned char)n->valuestring[i]);
+		bool aid = false;
+		for (size_t k = 0; k < sizeof(aids) / sizeof(aids[0]); k++)
+			aid = aid || strstr(lower, aids[k]);
+		double a = cJSON_GetArrayItem(r, 0)->valuedouble, b = cJSON_GetArrayItem(r, 1)->valuedouble;
+		for (double v = a; aid && v <= b && v < m->nverts; v++)
+			drop[(uint32_t)v] = 1;
+	}
+	cJSON_Delete(j);
+	if (nparts < 10) {
+		free(drop);
+		return errbuf_set(eb, -EINVAL, "%s: no \"parts\" with vertex ranges", regions);
+	}
+	uint32_t n = 0;
+	for (uint32_t t = 0; t < m->ntris; t++) {
+		const uint32_t *c = m->tris + 3 * (size_t)t;
+
+		if (drop[c[0]] || drop[c[1]] || drop[c[2]])
+			continue;
+		memmove(m->tris + 3 * (size_t)n, c, 3 * sizeof(uint32_t));
+		if (m->corner_uv)
+			memmove(m->corner_uv + 6 * (size_t)n, m->corner_uv + 6 * (size_t)t,
+				6 * sizeof(float));
+		n++;
+	}
+	m->ntris = n;
+	free(drop);
+	return 0;
+}
+
 int fit_truth_subject_ict(unsigned seed, const char *shared_dir, struct fit_truth_subject *s,
 			  struct errbuf *eb)
 {
@@ -187,6 +247,9 @@ int fit_truth_subject_ict(unsigned seed, const char *shared_dir, struct fit_trut
 	if ((rc = mesh_load(path, &s->mesh, eb)))
 		return rc;
 	s->mesh.unit_mm = 10;
+	if ((rc = ict_file(shared_dir, "regions.json", path, sizeof(path))) ||
+	    (rc = ict_drop_aids(path, &s->mesh, eb)))
+		goto err;
 	if ((rc = ict_file(shared_dir, "landmarks68.json", path, sizeof(path))) ||
 	    (rc = ict_landmarks(path, s->landmarks, s->mesh.nverts, eb)))
 		goto err;
@@ -275,6 +338,132 @@ static void model_mm(const struct mesh *m, uint32_t v, double out[3])
 		out[k] = m->pos[3 * v + k] * m->unit_mm;
 }
 
+#define DOTS_PER_TRI 4
+
+/* Area-weighted (unnormalised) normal of triangle t. */
+static void tri_normal(const struct mesh *m, uint32_t t, double n[3])
+{
+	double p[3][3], a[3], b[3];
+
+	for (int k = 0; k < 3; k++)
+		model_mm(m, m->tris[3 * t + k], p[k]);
+	for (int q = 0; q < 3; q++) {
+		a[q] = p[1][q] - p[0][q];
+		b[q] = p[2][q] - p[0][q];
+	}
+	n[0] = a[1] * b[2] - a[2] * b[1];
+	n[1] = a[2] * b[0] - a[0] * b[2];
+	n[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static double unit_dot(const double a[3], const double b[3])
+{
+	double la = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+	double lb = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+
+	return la > 0 && lb > 0 ? (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (la * lb) : 0;
+}
+
+static void tri_sphere(const struct mesh *m, uint32_t t, double ctr[3], double *rad)
+{
+	double p[3][3];
+
+	ctr[0] = ctr[1] = ctr[2] = 0;
+	for (int k = 0; k < 3; k++) {
+		model_mm(m, m->tris[3 * t + k], p[k]);
+		for (int q = 0; q < 3; q++)
+			ctr[q] += p[k][q] / 3;
+	}
+	*rad = 0;
+	for (int k = 0; k < 3; k++)
+		*rad = fmax(*rad, sqrt(dist2(p[k], ctr)));
+}
+
+/* Marks in tri_dots (DOTS_PER_TRI landmark ids + 1 per triangle, 0 = none)
+ * the triangles of each landmark's dot, a decal on the skin around it:
+ * those reached from the landmark's vertex across shared vertices while
+ * they touch the dot's sphere and face within DECAL_MAX_DEG of the
+ * landmark's normal. Other surfaces near the landmark in space (the other
+ * lip, the eyeball) and folds (a lid's margin turning into the socket) stay
+ * unmarked, so the dot's centroid is the landmark's. */
+#define DECAL_MAX_DEG 60.0
+static int mark_dot_triangles(const struct mesh *m, const uint32_t lmv[ANNOT_LANDMARKS],
+			      const double lm[ANNOT_LANDMARKS][3], double rd, uint8_t *tri_dots)
+{
+	uint32_t *start = calloc((size_t)m->nverts + 1, sizeof(uint32_t));
+	uint32_t *vt = malloc(sizeof(uint32_t) * 3 * (size_t)m->ntris + 1);
+	uint32_t *queue = malloc(sizeof(uint32_t) * (size_t)m->ntris + 1);
+	uint8_t *seen = calloc((size_t)m->ntris + 1, 1);
+	int rc = -ENOMEM;
+
+	if (!start || !vt || !queue || !seen)
+		goto out;
+	for (uint32_t c = 0; c < 3 * m->ntris; c++)
+		start[m->tris[c] + 1]++;
+	for (uint32_t v = 0; v < m->nverts; v++)
+		start[v + 1] += start[v];
+	{
+		uint32_t *fill = calloc((size_t)m->nverts + 1, sizeof(uint32_t));
+		if (!fill)
+			goto out;
+		for (uint32_t c = 0; c < 3 * m->ntris; c++) {
+			uint32_t v = m->tris[c];
+			vt[start[v] + fill[v]++] = c / 3;
+		}
+		free(fill);
+	}
+	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
+		uint32_t head = 0, tail = 0, v0 = lmv[i];
+
+		double nl[3] = { 0, 0, 0 };
+
+		memset(seen, 0, m->ntris);
+		for (uint32_t k = start[v0]; k < start[v0 + 1]; k++) {
+			double n[3];
+
+			tri_normal(m, vt[k], n);
+			for (int q = 0; q < 3; q++)
+				nl[q] += n[q];
+			seen[vt[k]] = 1;
+			queue[tail++] = vt[k];
+		}
+		while (head < tail) {
+			uint32_t t = queue[head++];
+			uint8_t *d = tri_dots + (size_t)t * DOTS_PER_TRI;
+
+			for (int q = 0; q < DOTS_PER_TRI; q++)
+				if (!d[q]) {
+					d[q] = (uint8_t)(i + 1);
+					break;
+				}
+			for (int c = 0; c < 3; c++) {
+				uint32_t v = m->tris[3 * t + c];
+
+				for (uint32_t k = start[v]; k < start[v + 1]; k++) {
+					uint32_t u = vt[k];
+					double ctr[3], rad, n[3];
+
+					if (seen[u])
+						continue;
+					seen[u] = 1;
+					tri_sphere(m, u, ctr, &rad);
+					tri_normal(m, u, n);
+					if (dist2(lm[i], ctr) < (rad + rd) * (rad + rd) &&
+					    unit_dot(n, nl) > cos(DECAL_MAX_DEG * M_PI / 180))
+						queue[tail++] = u;
+				}
+			}
+		}
+	}
+	rc = 0;
+out:
+	free(start);
+	free(vt);
+	free(queue);
+	free(seen);
+	return rc;
+}
+
 int fit_truth_paint(const struct fit_truth_subject *s, int size, struct image *tex)
 {
 	const struct mesh *m = &s->mesh;
@@ -299,6 +488,12 @@ int fit_truth_paint(const struct fit_truth_subject *s, int size, struct image *t
 			memcpy(seg[nseg][1], lm[j], sizeof(lm[j]));
 			nseg++;
 		}
+	uint8_t *tri_dots = calloc((size_t)m->ntris + 1, DOTS_PER_TRI);
+	if (!tri_dots || mark_dot_triangles(m, s->landmarks, lm, rd, tri_dots)) {
+		free(tri_dots);
+		image_free(tex);
+		return -ENOMEM;
+	}
 	for (uint32_t t = 0; t < m->ntris; t++) {
 		double p[3][3], ctr[3] = { 0, 0, 0 }, rad = 0, uv[3][2];
 		int dots[ANNOT_LANDMARKS], nd = 0, segs[80], ns = 0;
@@ -315,9 +510,9 @@ int fit_truth_paint(const struct fit_truth_subject *s, int size, struct image *t
 		}
 		for (int k = 0; k < 3; k++)
 			rad = fmax(rad, sqrt(dist2(p[k], ctr)));
-		for (int i = 0; i < ANNOT_LANDMARKS; i++)
-			if (dist2(lm[i], ctr) < (rad + rd) * (rad + rd))
-				dots[nd++] = i;
+		for (int q = 0; q < DOTS_PER_TRI; q++)
+			if (tri_dots[(size_t)t * DOTS_PER_TRI + q])
+				dots[nd++] = tri_dots[(size_t)t * DOTS_PER_TRI + q] - 1;
 		for (int i = 0; i < nseg; i++)
 			if (seg_dist2(ctr, seg[i][0], seg[i][1]) < (rad + rl) * (rad + rl))
 				segs[ns++] = i;
@@ -363,6 +558,7 @@ int fit_truth_paint(const struct fit_truth_subject *s, int size, struct image *t
 					}
 			}
 	}
+	free(tri_dots);
 	return 0;
 }
 
