@@ -12,6 +12,7 @@ usage: fit_bench.py [--headgen-seeds 1,2,3] [--ict-seeds 1,2,3] [--no-ict-model]
 """
 import argparse
 import json
+import re
 import os
 import resource
 import statistics
@@ -107,14 +108,22 @@ def main():
                             "--shared", SHARED])
         truth = json.load(open(os.path.join(d, "truth.json")))
         nvis = sum(1 for l in truth["landmarks"] if l["visible"])
-        print("bench-fit: %s seed %d: %d of 68 landmarks visible (made in %.1f s)"
-              % (kind, seed, nvis, time.time() - t0), flush=True)
+        # the truth against its own rendered scan (the harness's confidence)
+        p = subprocess.run([TRUTH, "--check", d, "--tolerance", "99"], stdout=subprocess.PIPE,
+                           text=True)
+        mt = re.search(r"(\d+) isolated dots, offset from the truth ([\d.]+) px median, "
+                       r"([\d.]+) px max", p.stdout)
+        dots = ({"checked": int(mt.group(1)), "median_px": float(mt.group(2)),
+                 "max_px": float(mt.group(3))} if mt else None)
+        print("bench-fit: %s seed %d: %d of 68 landmarks visible, dots at the truth %s "
+              "(made in %.1f s)" % (kind, seed, nvis, p.stdout.strip().split(": ", 2)[-1],
+                                    time.time() - t0), flush=True)
         for mname, margs, ids in models:
             if mname == "ict" and kind != "ict":
                 continue
             base_obj, base_rep, base_cpu = fit(d, mname + "-none", margs, None)
             entry = {"subject": "%s-%d" % (kind, seed), "kind": kind, "seed": seed,
-                     "model": mname, "visible_landmarks": nvis,
+                     "model": mname, "visible_landmarks": nvis, "truth_dot_check": dots,
                      "unfitted": {"cpu_s": base_cpu}, "fits": {}}
             for corr, tag in (("corr68.json", "exact68"), ("corr34.json", "exact34")):
                 obj, rep, cpu = fit(d, "%s-%s" % (mname, tag), margs, corr)

@@ -567,7 +567,13 @@ int fit_truth_paint(const struct fit_truth_subject *s, int size, struct image *t
 void fit_truth_station(unsigned columns, struct emu_optics *o, struct emu_render_opts *r,
 		       struct scan_meta *m)
 {
-	/* board/emu/emu_station.c's defaults: the station the emulator runs */
+	/* board/emu/emu_station.c's defaults: the station the emulator runs.
+	 * Checked against a real scan (tests/integration/fit_truth.sh): every
+	 * geometry, camera and motor field equals the daemon's; only the
+	 * provenance differs: id "fit-truth", time 0, board_id "fit-truth",
+	 * texture_file texture.png (the daemon stores a .ppm), its size and
+	 * hash, frames_captured = columns and none dropped (the daemon counts
+	 * the frames it took, ~620 at 120 deg/s and 200 fps, and its drops). */
 	*o = (struct emu_optics){ .focal_mm = 2.5, .pixel_pitch_um = 6.0, .width = 320,
 		.height = 240, .height_mm = 1200, .radius_mm = 500 };
 	*r = (struct emu_render_opts){ .slit_x = 159, .slit_width = 2, .n_sub = 3, .n_time = 2 };
