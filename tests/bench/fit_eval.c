@@ -134,6 +134,9 @@ static int truth_load(const char *dir, struct truth *t)
 	return rc;
 }
 
+/* vertices of the model the ids belong to; 0: not known (a file) */
+static uint32_t ids_nverts;
+
 static int ids_load(const char *path, uint32_t ids[NL])
 {
 	if (!path) {
@@ -148,6 +151,7 @@ static int ids_load(const char *path, uint32_t ids[NL])
 			return -1;
 		}
 		memcpy(ids, a.landmarks, sizeof(a.landmarks));
+		ids_nverts = m.nverts;
 		annot_free(&a);
 		mesh_free(&m);
 		return 0;
@@ -373,6 +377,12 @@ static int evaluate(const char *obj, const uint32_t ids[NL], const struct truth 
 	memset(f, 0, sizeof(*f));
 	if (mesh_load(obj, &m, &eb)) {
 		fprintf(stderr, "fit_eval: %s\n", eb.msg);
+		return -1;
+	}
+	if (ids_nverts && m.nverts != ids_nverts) {
+		fprintf(stderr, "fit_eval: %s: %u vertices, the built-in head has %u: give the "
+			"model's landmark ids with --model-landmarks\n", obj, m.nverts, ids_nverts);
+		mesh_free(&m);
 		return -1;
 	}
 	for (int i = 0; i < NL; i++) {

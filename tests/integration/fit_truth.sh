@@ -72,6 +72,16 @@ ok*) echo "PASS: fit_eval scores the oracle fit perfect: ${o#ok } (< 0.01)" ;;
 *) echo "FAIL: fit_eval on the oracle: $o $(cat "$T/err")" ;;
 esac
 
+# ... and sees a wrong fit: the oracle with its landmark ids moved one place on
+$PY -c 'import json,sys; v=[l["vertex"] for l in json.load(open(sys.argv[1]))["landmarks"]]; print(json.dumps(v[1:]+v[:1]))' \
+	"$D/truth.json" > "$T/shifted.json"
+$B/tests/fit_eval --truth "$D" --fitted "$D/oracle.obj" --model-landmarks "$T/shifted.json" > "$T/shifted_eval.json" 2> "$T/err"
+o=$($PY -c 'import json,sys; j=json.load(open(sys.argv[1])); l=j["landmarks_3d"]; print("ok" if l["median_mm"] > 2 and j["held_out"]["median_px"] > 2 else "bad", "%.1f mm, %.1f px median" % (l["median_mm"], j["held_out"]["median_px"]))' "$T/shifted_eval.json" 2>&1)
+case $o in
+ok*) echo "PASS: fit_eval sees landmark ids shifted by one on the oracle: ${o#ok } (> 2)" ;;
+*) echo "FAIL: fit_eval on a wrong fit: $o $(cat "$T/err")" ;;
+esac
+
 # the real station: the emulator scans the subject, scanfit downloads the scan
 PORT=$T/station.tty
 mkdir -p "$T/station"
