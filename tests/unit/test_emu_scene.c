@@ -159,6 +159,19 @@ static void test_mesh_subject(void **state)
 	/* above the square (it spans 1100..1300 mm): nothing */
 	double o2[3] = { 500, 0, 1350 }, d2[3] = { -1, 0, 0 };
 	assert_false(emu_subject_shade(s, o2, d2, c));
+	/* the hit distance: the square stands on the axis, 500 mm from the camera */
+	double t = 0;
+	emu_optics_ray(&optics, 0, 32, 24, o, d);
+	assert_true(emu_subject_hit(s, o, d, &t));
+	assert_float_equal(t, 500, 1e-6);
+	double t_centre = t;
+	assert_false(emu_subject_hit(s, o2, d2, &t));
+	struct emu_subject *cyl = emu_subject_target_new(EMU_TARGET_GREY, 100, 0, 3000);
+	assert_non_null(cyl);
+	assert_false(emu_subject_hit(cyl, o, d, &t));
+	emu_subject_free(cyl);
+	printf("checked: emu_subject_hit: the square at %.6f mm (500 +- 1e-6) on the centre ray, no hit "
+	       "above it, false for a target cylinder (not a mesh)\n", t_centre);
 	emu_subject_free(s);
 	assert_null(emu_subject_mesh_new("/nonexistent.obj", tex, 1200, &eb));
 	assert_true(strstr(eb.msg, "nonexistent") != NULL);
