@@ -14,7 +14,10 @@
 
 #include "common/sha256.h"
 #include "host/mesh_io.h"
+#include "tests/support/emu_run.h"
 #include "tests/support/fit_truth.h"
+
+#define EMU_SCAN_TIMEOUT_S 120	/* boot, homing and one revolution */
 
 #define EXIT_SKIP 77	/* the ICT data is absent: nothing was made */
 #define CHECK_MIN_DOTS 40	/* isolated dots a check needs */
@@ -26,6 +29,7 @@ static void usage(FILE *f)
 		"\n"
 		"SYNOPSIS\n"
 		"    fit_truth --kind headgen|ict --seed N --out DIR [--shared DIR] [--columns N]\n"
+		"              [--scan expected|emulator]\n"
 		"    fit_truth --check DIR [--texture T] [--tolerance PX] [--verbose]\n"
 		"\n"
 		"    Writes into DIR (created if needed):\n"
@@ -61,6 +65,12 @@ static void usage(FILE *f)
 		"    --shared DIR    directory holding data/ict-facekit (default $SHARED_DIR,\n"
 		"                    else ../shared)\n"
 		"    --columns N     scan columns per revolution (default %d)\n"
+		"    --scan S        expected (default): the perfect station's texture;\n"
+		"                    emulator: the real daemon on scanstation-emu scans the\n"
+		"                    subject (from $BUILDDIR, default build/; ~10 s):\n"
+		"                    texture.png and scan.json are what the station stored, the\n"
+		"                    perfect scan goes to texture_expected.png and\n"
+		"                    scan_expected.json\n"
 		"    --check DIR     check DIR's truth against a scan's dots (see above)\n"
 		"    --texture T     the scan to check (default DIR/texture.png)\n"
 		"    --tolerance PX  largest dot offset accepted (default 1.0)\n"
@@ -157,6 +167,50 @@ static cJSON *truth_json(const struct fit_truth_subject *s, const struct scan_me
 	return j;
 }
 
+/* --scan emulator: the real daemon on the emulated station scans the
+ * subject (button pressed at 1 s); its stored texture and metadata are
+ * returned as the station wrote them (json: its metadata file's text). */
+static int emulator_scan(const char *obj, const char *png, unsigned long columns,
+			 struct scan_meta *m, struct image *tex, char **json)
+{
+	char cols[32], prog[512], names[4][64], path[600];
+	struct emu_run r;
+	struct errbuf eb = { { 0 } };
+	size_t len;
+	int rc;
+
+	if (!emu_run_program("scanstation-emu", prog, sizeof(prog)) ||
+	    !emu_run_program("scanstationd", prog, sizeof(prog))) {
+		fprintf(stderr, "fit_truth: --scan emulator needs scanstation-emu and scanstationd "
+			"in $BUILDDIR (default build/): run from the source tree after make\n");
+		return -ENOENT;
+	}
+	snprintf(cols, sizeof(cols), "%lu", columns);
+	const char *args[] = { "--subject", obj, "--subject-texture", png, "--columns-per-rev",
+			       cols, "--button-at", "1.0", NULL };
+	if ((rc = emu_run_start(&r, NULL, args))) {
+		fprintf(stderr, "fit_truth: cannot start the emulator: %s\n", strerror(-rc));
+		return rc;
+	}
+	fprintf(stderr, "fit_truth: the emulated station scans the subject...\n");
+	bool done = emu_run_wait_log(&r, "state: stitching -> done", EMU_SCAN_TIMEOUT_S);
+	emu_run_stop(&r);
+	rc = -EIO;
+	if (!done)
+		fprintf(stderr, "fit_truth: the emulator's scan did not complete (daemon log %s)\n",
+			r.log);
+	else if (emu_list_scans(r.store, names, 4) != 1 ||
+		 emu_load_scan(r.store, names[0], m, tex))
+		fprintf(stderr, "fit_truth: no readable scan in the emulator's store %s\n", r.store);
+	else if (snprintf(path, sizeof(path), "%s/%s.json", r.store, names[0]) > 0 &&
+		 !mesh_io_read_file(path, SCANMETA_JSON_MAX, json, &len, &eb))
+		rc = 0;
+	else
+		fprintf(stderr, "fit_truth: %s\n", eb.msg);
+	emu_run_free(&r);
+	return rc;
+}
+
 static int cmp_double(const void *a, const void *b)
 {
 	double x = *(const double *)a, y = *(const double *)b;
@@ -243,11 +297,11 @@ int main(int argc, char **argv)
 		{ "out", required_argument, NULL, 'o' }, { "shared", required_argument, NULL, 'S' },
 		{ "columns", required_argument, NULL, 'c' }, { "help", no_argument, NULL, 'h' },
 		{ "check", required_argument, NULL, 'C' }, { "texture", required_argument, NULL, 'T' },
-		{ "tolerance", required_argument, NULL, 'L' }, { "verbose", no_argument, NULL, 'v' },
+		{ "tolerance", required_argument, NULL, 'L' }, { "scan", required_argument, NULL, 'E' }, { "verbose", no_argument, NULL, 'v' },
 		{ 0 } };
 	const char *kind = NULL, *out = NULL, *shared = NULL, *check = NULL, *texture = NULL;
 	double tol = 1.0;
-	bool verbose = false;
+	bool verbose = false, use_emu = false;
 	unsigned long seed = 0, columns = FIT_TRUTH_COLUMNS;
 	bool have_seed = false;
 	char *end;
@@ -275,6 +329,13 @@ int main(int argc, char **argv)
 			}
 			break;
 		case 'C': check = optarg; break;
+		case 'E':
+			if (strcmp(optarg, "expected") && strcmp(optarg, "emulator")) {
+				fprintf(stderr, "fit_truth: --scan %s: expected or emulator\n", optarg);
+				return 2;
+			}
+			use_emu = !strcmp(optarg, "emulator");
+			break;
 		case 'v': verbose = true; break;
 		case 'T': texture = optarg; break;
 		case 'L':
@@ -350,8 +411,34 @@ int main(int argc, char **argv)
 	meta.texture_bytes = (uint64_t)st.st_size;
 	sha256_to_hex(dig, meta.texture_sha256);
 	meta.time_unix = 0;
-	if (scanmeta_validate(&meta, &eb) || scanmeta_to_json(&meta, &mj) ||
-	    write_text(out, "scan.json", mj))
+	if (scanmeta_validate(&meta, &eb) || scanmeta_to_json(&meta, &mj))
+		goto out;
+	if (use_emu) {
+		/* the perfect scan stays beside the real one for comparison */
+		char exp_png[4096];
+		struct image real = { 0 };
+		char *real_json = NULL;
+
+		snprintf(exp_png, sizeof(exp_png), "%s/texture_expected.png", out);
+		if (rename(scanpng, exp_png) || write_text(out, "scan_expected.json", mj))
+			goto out;
+		if (emulator_scan(obj, png, columns, &meta, &real, &real_json)) {
+			image_free(&real);
+			goto out;
+		}
+		free(mj);
+		mj = real_json;
+		int bad = image_save(scanpng, &real, &eb);
+		image_free(&real);
+		if (bad)
+			goto out;
+		/* the daemon's metadata, verbatim (its geometry is the truth's) */
+		op = (struct emu_optics){ .focal_mm = meta.camera.focal_mm,
+			.pixel_pitch_um = meta.camera.pixel_pitch_um, .width = meta.camera.frame_width,
+			.height = meta.camera.frame_height, .height_mm = meta.camera.height_mm,
+			.radius_mm = meta.camera.radius_mm };
+	}
+	if (write_text(out, "scan.json", mj))
 		goto out;
 	fit_truth_project(&s, subj, &op, &meta, lm);
 	char oracle[4096];
