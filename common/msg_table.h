@@ -111,7 +111,7 @@
 #define MSGF_config_get(F) \
 	F(STR, key, 63)
 #define MSGF_config_value(F) \
-	F(STR, key, 63) F(STR, value, 4095)
+	F(STR, key, 63) F(STR, value, 4095) F(STR, station_only, 1023)
 #define MSGF_config_set(F) \
 	F(STR, key, 63) F(STR, value, 4095)
 #define MSGF_fault_reset(F)

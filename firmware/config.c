@@ -18,20 +18,29 @@ struct config_key {
 	double min, max;	/* CT_INT, CT_DBL bounds (inclusive) */
 	const char *defval;
 	const char *const *choices;	/* CT_STR: allowed values, or NULL */
+	const char *station_only;	/* why the host may not set it, or NULL */
 };
 
 #define OFF(field) offsetof(struct station_config, field)
 #define SZ(field) sizeof(((struct station_config *)0)->field)
-#define KINT(s, n, f, lo, hi, d) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL }
-#define KDBL(s, n, f, lo, hi, d) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL }
-#define KSTR(s, n, f, d, ch) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, ch }
-#define KBOOL(s, n, f, d) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL }
+#define KINT(s, n, f, lo, hi, d) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, NULL }
+#define KDBL(s, n, f, lo, hi, d) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL, NULL }
+#define KSTR(s, n, f, d, ch) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, ch, NULL }
+#define KBOOL(s, n, f, d) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL, NULL }
+/* Station-only keys (PROTOCOL.md, CONFIG_SET): the host may read them but
+ * only station.conf at the station sets them. why completes "it ...". */
+#define KINT_SO(s, n, f, lo, hi, d, why) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, why }
+#define KSTR_SO(s, n, f, d, why) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, NULL, why }
+#define KBOOL_SO(s, n, f, d, why) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL, why }
+
+#define WHY_SAFETY "governs the arm's safety around the subject"
+#define WHY_DEVICE "names a device or path: a wrong value leaves the station unreachable or broken"
 
 static const char *const pixfmt_choices[] = { "RGB3", "YUYV", NULL };
 static const char *const level_choices[] = { "error", "warn", "info", "debug", NULL };
 
 static const struct config_key config_keys[] = {
-	KSTR("board", "pinmap", board.pinmap, "/usr/share/scanstation/boards/rpi4.conf", NULL),
+	KSTR_SO("board", "pinmap", board.pinmap, "/usr/share/scanstation/boards/rpi4.conf", WHY_DEVICE),
 	KSTR("board", "id", board.id, "rpi4-station", NULL),
 	KINT("motor", "full_steps_per_rev", motor.full_steps_per_rev, 4, 100000, "200"),
 	KINT("motor", "microsteps", motor.microsteps, 1, 256, "16"),
@@ -43,7 +52,7 @@ static const struct config_key config_keys[] = {
 	KDBL("motor", "stall_tolerance_deg", motor.stall_tolerance_deg, 0.01, 45, "2.0"),
 	KINT("motor", "debounce_ms", motor.debounce_ms, 0, 100, "2"),
 	KBOOL("motor", "home_on_boot", motor.home_on_boot, "yes"),
-	KSTR("camera", "device", camera.device, "/dev/video0", NULL),
+	KSTR_SO("camera", "device", camera.device, "/dev/video0", WHY_DEVICE),
 	KSTR("camera", "pixel_format", camera.pixel_format, "RGB3", pixfmt_choices),
 	KINT("camera", "width", camera.width, 1, 8192, "640"),
 	KINT("camera", "height", camera.height, 1, 8192, "480"),
@@ -57,12 +66,12 @@ static const struct config_key config_keys[] = {
 	KDBL("camera", "radius_mm", camera.radius_mm, 1, 5000, "500.0"),
 	KINT("scan", "columns_per_rev", scan.columns_per_rev, 16, 65536, "2048"),
 	KINT("scan", "default_range_deg", scan.default_range_deg, 180, 360, "360"),
-	KSTR("storage", "dir", storage.dir, "/var/lib/scanstation/scans", NULL),
+	KSTR_SO("storage", "dir", storage.dir, "/var/lib/scanstation/scans", WHY_DEVICE),
 	KINT("storage", "limit_mb", storage.limit_mb, 1, 10000000, "4096"),
-	KSTR("link", "device", link.device, "/dev/ttyGS0", NULL),
+	KSTR_SO("link", "device", link.device, "/dev/ttyGS0", WHY_DEVICE),
 	KINT("link", "baud", link.baud, 1200, 4000000, "921600"),
-	KBOOL("safety", "allow_remote_start", safety.allow_remote_start, "no"),
-	KINT("safety", "confirm_timeout_s", safety.confirm_timeout_s, 1, 3600, "30"),
+	KBOOL_SO("safety", "allow_remote_start", safety.allow_remote_start, "no", WHY_SAFETY),
+	KINT_SO("safety", "confirm_timeout_s", safety.confirm_timeout_s, 1, 3600, "30", WHY_SAFETY),
 	KSTR("log", "level", log.level, "info", level_choices),
 };
 
@@ -317,6 +326,46 @@ int config_dump(const struct station_config *cfg, char *buf, size_t len)
 		if (n < 0 || (size_t)n >= len - used)
 			return -ENOSPC;
 		used += n;
+	}
+	return (int)used;
+}
+
+int config_set_remote(struct station_config *cfg, const char *key, const char *value,
+		      struct errbuf *eb)
+{
+	const struct config_key *k = config_find_dotted(key);
+
+	if (!k)
+		return errbuf_set(eb, -ENOENT, "unknown configuration key '%s'", key);
+	if (k->station_only)
+		return errbuf_set(eb, -EACCES, "%s is station-only: it %s; the host cannot "
+				  "change it", key, k->station_only);
+	return config_set(cfg, key, value, eb);
+}
+
+bool config_station_only(const char *key)
+{
+	const struct config_key *k = config_find_dotted(key);
+
+	return k && k->station_only;
+}
+
+int config_station_only_list(char *buf, size_t len)
+{
+	size_t used = 0;
+
+	if (len)
+		buf[0] = 0;
+	for (size_t i = 0; i < NKEYS; i++) {
+		int n;
+
+		if (!config_keys[i].station_only)
+			continue;
+		n = snprintf(buf + used, len - used, "%s%s.%s", used ? " " : "",
+			     config_keys[i].section, config_keys[i].name);
+		if (n < 0 || (size_t)n >= len - used)
+			return -ENOSPC;
+		used += (size_t)n;
 	}
 	return (int)used;
 }

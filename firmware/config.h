@@ -81,6 +81,32 @@ int config_load(const char *path, struct station_config *cfg, struct errbuf *eb)
 int config_set(struct station_config *cfg, const char *key, const char *value,
 	       struct errbuf *eb);
 
+/* config_set for a request from the host: a station-only key (the safety
+ * keys, and the device and path keys that could strand the station: see
+ * config_station_only) gives -EACCES and eb "KEY is station-only: it
+ * <why>; ..." without looking at the value; otherwise as config_set. */
+int config_set_remote(struct station_config *cfg, const char *key, const char *value,
+		      struct errbuf *eb);
+
+/* Is key ("section.key") one that only station.conf at the station sets?
+ * false for an unknown key. */
+bool config_station_only(const char *key);
+
+/* The station-only keys as "section.key" separated by single spaces, in
+ * table order; returns the length or -ENOSPC. */
+int config_station_only_list(char *buf, size_t len);
+
+/* Checks a device or path key's value on this machine before the daemon
+ * uses it: board.pinmap a readable regular file; camera.device a V4L2
+ * character device (major 81); link.device a character device that is
+ * not a memory device (/dev/null, /dev/zero...), or "ffs:DIR" with DIR a
+ * directory; storage.dir a directory (or a missing one whose parent is a
+ * directory) that is not a system directory (/, /etc, /usr, /bin, /dev,
+ * /proc, /sys... or below /etc, /usr, /bin, /sbin, /lib*, /boot, /dev,
+ * /proc, /sys). 0 for any other key; -ENOENT, -ENOTDIR, -EISDIR, -ENODEV,
+ * -EACCES or -EPERM with eb "KEY: VALUE: problem". (config_paths.c) */
+int config_check_path(const struct station_config *cfg, const char *key, struct errbuf *eb);
+
 /* Formats one key's value into buf (NUL-terminated, truncated to len).
  * -ENOENT for an unknown key. */
 int config_get(const struct station_config *cfg, const char *key, char *buf, size_t len);

@@ -271,6 +271,7 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 	struct errbuf eb = { { 0 } };
 	char *value = malloc(SERVE_CONFIG_MAX);
 	const char *key = set ? m->u.config_set.key : m->u.config_get.key;
+	char only[1024] = "";
 	int rc;
 
 	if (!value) {
@@ -286,7 +287,18 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 		}
 		struct station_config tmp = st->cfg;
 
-		rc = config_set(&tmp, key, m->u.config_set.value, &eb);
+		rc = config_set_remote(&tmp, key, m->u.config_set.value, &eb);
+		if (rc == -EACCES) {
+			/* Refused outright, not on the operator's button: the
+			 * button says someone is there, not that they saw the
+			 * value; these keys are edited in station.conf. */
+			log_warn("config: the host's %s = '%s' refused (station-only)", key,
+				 m->u.config_set.value);
+			link_reply_error(st->link, m->req_id, MSG_ERR_DENIED, "%s; edit %s at "
+					 "the station and restart scanstationd", eb.msg,
+					 st->config_path);
+			goto out;
+		}
 		if (rc < 0) {
 			link_reply_error(st->link, m->req_id,
 					 rc == -ENOENT ? MSG_ERR_NOT_FOUND : MSG_ERR_BAD_REQUEST,
@@ -302,10 +314,8 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 			goto out;
 		}
 		st->cfg = tmp;
-		/* Live keys; the devices' keys (board, camera, storage, link)
-		 * apply at the next start. */
-		st->sm.allow_remote_start = st->cfg.safety.allow_remote_start;
-		st->sm.confirm_timeout_ns = (int64_t)st->cfg.safety.confirm_timeout_s * 1000000000;
+		/* Live key: the log level. The others apply at the next
+		 * start (the station-only keys never come this way). */
 		if (log_level_parse(st->cfg.log.level) >= 0)
 			log_set_level((enum log_level)log_level_parse(st->cfg.log.level));
 		log_info("config: %s set to '%s' by the host", key, m->u.config_set.value);
@@ -319,9 +329,14 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 				 MSG_ERR_INTERNAL, "unknown configuration key '%s'", key);
 		goto out;
 	}
+	if (!key[0])
+		config_station_only_list(only, sizeof(only));
+	else if (config_station_only(key))
+		snprintf(only, sizeof(only), "%s", key);
 	r.req_id = m->req_id;
 	r.u.config_value.key = key;
 	r.u.config_value.value = value;
+	r.u.config_value.station_only = only;
 	stationd_send(st, &r);
 out:
 	free(value);

@@ -354,6 +354,9 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 
 	if (calib_load(st, eb) < 0)	/* before the camera opens: exposure */
 		log_error("%s; running uncalibrated", eb->msg);
+	/* Device and path values are checked as each is first used. */
+	if ((rc = config_check_path(&st->cfg, "board.pinmap", eb)) < 0)
+		goto err;
 	rc = pinmap_load(st->cfg.board.pinmap, &st->pm, eb);
 	if (rc < 0)
 		goto err;
@@ -382,6 +385,8 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 	cp.slit_width = (uint32_t)st->cfg.camera.slit_width;
 	cp.exposure_us = (uint32_t)st->cfg.camera.exposure_us;
 	cp.buffers = (uint32_t)st->cfg.camera.buffers;
+	if ((rc = config_check_path(&st->cfg, "camera.device", eb)) < 0)
+		goto err;
 	st->cam = capture_open(&cp, eb);
 	if (!st->cam) {
 		rc = -errno;
@@ -392,11 +397,15 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 		 st->cam_info.card, st->cam_info.width, st->cam_info.height, st->cam_info.buffers,
 		 st->cam_info.exposure_set ? "set" : "not adjustable");
 
+	if ((rc = config_check_path(&st->cfg, "storage.dir", eb)) < 0)
+		goto err;
 	st->store = store_open(st->cfg.storage.dir, (uint64_t)st->cfg.storage.limit_mb << 20, eb);
 	if (!st->store) {
 		rc = -errno;
 		goto err;
 	}
+	if ((rc = config_check_path(&st->cfg, "link.device", eb)) < 0)
+		goto err;
 	rc = stationd_open_link(st, eb);
 	if (rc < 0)
 		goto err;

@@ -3,6 +3,7 @@
 #include "host/cli_device.h"
 #include "host/cli.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <getopt.h>
 #include <signal.h>
@@ -56,6 +57,20 @@ enum { OPT_BAUD = 0x100, OPT_PROGRESS, OPT_NO_PROGRESS, OPT_RANGE, OPT_COLUMNS,
 	{ "progress", no_argument, NULL, OPT_PROGRESS }, \
 	{ "no-progress", no_argument, NULL, OPT_NO_PROGRESS }, \
 	{ "help", no_argument, NULL, 'h' }
+
+#define DEV_MAX_ARGS 32	/* words besides options and the command */
+
+/* "-3.5", "-2", "-.5", "-1e3": a value, never an option (none is a digit). */
+static bool looks_negative_number(const char *s)
+{
+	char *end;
+
+	if (s[0] != '-' || !(isdigit((unsigned char)s[1]) ||
+			     (s[1] == '.' && isdigit((unsigned char)s[2]))))
+		return false;
+	strtod(s, &end);
+	return *end == 0;
+}
 
 static int usage_error(const char *cmd, const char *fmt, const char *arg)
 {
@@ -466,6 +481,43 @@ static int cmd_logs(int argc, char **argv, struct dev_opts *o, int seconds)
 
 /* ---- config ----------------------------------------------------------- */
 
+#define CONFIG_STATION_ONLY_MARK "  # station-only"
+
+/* Is the key of len characters in the space-separated list? */
+static bool config_in_list(const char *key, size_t len, const char *list)
+{
+	for (const char *p = list; *p;) {
+		size_t n = strcspn(p, " ");
+
+		if (n == len && strncmp(p, key, len) == 0)
+			return true;
+		p += n;
+		p += *p == ' ';
+	}
+	return false;
+}
+
+/* "key=value", marked when only the station's own station.conf sets it. */
+static void config_print_line(const char *key, size_t klen, const char *value, size_t vlen,
+			      const char *station_only)
+{
+	printf("%.*s=%.*s%s\n", (int)klen, key, (int)vlen, value,
+	       config_in_list(key, klen, station_only) ? CONFIG_STATION_ONLY_MARK : "");
+}
+
+/* The "key=value\n" lines of a whole dump, each marked as above. */
+static void config_print_dump(const char *dump, const char *station_only)
+{
+	for (const char *l = dump; *l;) {
+		size_t n = strcspn(l, "\n"), k = strcspn(l, "=");
+
+		if (k < n)
+			config_print_line(l, k, l + k + 1, n - k - 1, station_only);
+		l += n;
+		l += *l == '\n';
+	}
+}
+
 static int cmd_config(int argc, char **argv, struct dev_opts *o)
 {
 	struct msg req, *rep;
@@ -493,9 +545,11 @@ static int cmd_config(int argc, char **argv, struct dev_opts *o)
 	if (rc < 0)
 		return call_failed(argv[0], rc, &eb);
 	if (rep->u.config_value.key[0])
-		printf("%s=%s\n", rep->u.config_value.key, rep->u.config_value.value);
+		config_print_line(rep->u.config_value.key, strlen(rep->u.config_value.key),
+				  rep->u.config_value.value, strlen(rep->u.config_value.value),
+				  rep->u.config_value.station_only);
 	else
-		fputs(rep->u.config_value.value, stdout);
+		config_print_dump(rep->u.config_value.value, rep->u.config_value.station_only);
 	msg_free(rep);
 	return 0;
 }
@@ -948,8 +1002,12 @@ void cli_device_usage(FILE *f)
 		"  home                       home the arm (waits until homed)\n"
 		"  logs [--seconds N]         print the station's log lines and events as they\n"
 		"                             come (until Ctrl-C, or for N seconds)\n"
-		"  config get [SECTION.KEY]   show one or every configuration value\n"
-		"  config set SECTION.KEY VALUE   change a value (the station checks it)\n"
+		"  config get [SECTION.KEY]   show one or every configuration value; keys only\n"
+		"                             the station's station.conf sets end in\n"
+		"                             '  # station-only' (safety.*, devices, paths)\n"
+		"  config set SECTION.KEY VALUE   change a value (the station checks it; a\n"
+		"                             negative VALUE is a value, e.g. -3.5); refused\n"
+		"                             (exit 5) for a station-only key\n"
 		"  scans [list]               stored scans, newest first\n"
 		"  scans delete ID            delete a stored scan\n"
 		"  scan [--range 360|180] [--columns N] [--no-wait]\n"
@@ -1003,13 +1061,39 @@ int cli_device_main(int argc, char **argv)
 	struct dev_opts o = { .connect_ms = DEFAULT_CONNECT_MS };
 	const char *cmd = argv[0], *out = NULL, *meta = NULL, *params = NULL;
 	const char *ports[16];
-	int nports = 0, range = 360, seconds = 0, c, r;
+	char *words[DEV_MAX_ARGS + 2], **pos = words + 1;
+	int nports = 0, npos = 0, range = 360, seconds = 0, c, r;
 	long columns = 0;
 	bool compress = true, keep_raw = false, no_wait = false, attach = false;
 	char *end;
 
+	/* Options may come anywhere; the other words are collected in order
+	 * into pos (then argv = cmd + pos), so that a negative number such as
+	 * 'config set motor.home_offset_deg -3.5' is a value, not an option,
+	 * and everything after "--" is taken as it is. */
 	optind = 0;	/* 0: full re-initialisation of GNU getopt (ordering mode too) */
-	while ((c = getopt_long(argc, argv, "p:u::t:qho:", opts, NULL)) != -1) {
+	for (;;) {
+		if (optind > 0 && optind < argc && looks_negative_number(argv[optind])) {
+			if (npos >= DEV_MAX_ARGS)
+				return usage_error(cmd, "more than %s arguments", "32");
+			pos[npos++] = argv[optind++];
+			continue;
+		}
+		c = getopt_long(argc, argv, "+p:u::t:qho:", opts, NULL);
+		if (c == -1) {
+			bool rest = optind > 0 && optind <= argc && strcmp(argv[optind - 1], "--") == 0;
+
+			if (optind >= argc)
+				break;
+			do {
+				if (npos >= DEV_MAX_ARGS)
+					return usage_error(cmd, "more than %s arguments", "32");
+				pos[npos++] = argv[optind++];
+			} while (rest && optind < argc);
+			if (rest)
+				break;
+			continue;
+		}
 		r = common_opt(cmd, c, &o);
 		if (r < 0)
 			return 2;
@@ -1047,6 +1131,11 @@ int cli_device_main(int argc, char **argv)
 			return usage_error(cmd, "%s", "bad option");
 		}
 	}
+	pos[npos] = NULL;
+	argc = npos + 1;
+	argv = pos - 1;
+	argv[0] = (char *)cmd;
+	optind = 1;
 	if (strcmp(cmd, "devices") == 0)
 		return cmd_devices(argc, argv, &o, ports, nports);
 	if (strcmp(cmd, "status") == 0)

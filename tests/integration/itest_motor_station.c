@@ -455,13 +455,19 @@ static void test_boot_home_scan_download(void **state)
 		printf("checked: texture downloaded, %llu bytes, SHA-256 %.16s... verified\n",
 		       (unsigned long long)tr.bytes, tr.sha256);
 	}
-	/* Allow remote start, then a 180 degree scan starts at once, centred on
-	 * the front (from -90 deg). */
+	/* The host cannot allow remote start (station-only key): refused,
+	 * nothing saved. A key the host may set is saved, the rest kept. */
 	req = (struct msg)MSG_INIT(CONFIG_SET);
 	req.u.config_set.key = "safety.allow_remote_start";
 	req.u.config_set.value = "yes";
+	assert_int_equal(link_call(l, &req, MSG_CONFIG_VALUE, &rep, 3000, &eb), -EACCES);
+	assert_non_null(strstr(eb.msg, "DENIED: safety.allow_remote_start is station-only"));
+	printf("checked: CONFIG_SET of a safety key refused: %s\n", eb.msg);
+	req.u.config_set.key = "storage.limit_mb";
+	req.u.config_set.value = "65";
 	assert_int_equal(link_call(l, &req, MSG_CONFIG_VALUE, &rep, 3000, &eb), 0);
-	assert_string_equal(rep->u.config_value.value, "yes");
+	assert_string_equal(rep->u.config_value.value, "65");
+	assert_string_equal(rep->u.config_value.station_only, "");
 	msg_free(rep);
 	{
 		char text[4096];
@@ -470,16 +476,22 @@ static void test_boot_home_scan_download(void **state)
 
 		fclose(f);
 		text[n] = 0;
-		assert_non_null(strstr(text, "[safety]\nconfirm_timeout_s = 2\n"
-				       "allow_remote_start = yes\n"));
-		printf("checked: CONFIG_SET saved into %s, rest of the file kept\n", conf);
+		assert_non_null(strstr(text, "limit_mb = 65\n"));
+		assert_non_null(strstr(text, "[safety]\nconfirm_timeout_s = 2\n"));
+		assert_null(strstr(text, "allow_remote_start"));
+		printf("checked: CONFIG_SET saved into %s, rest of the file kept, the refused "
+		       "key not written\n", conf);
 	}
+	/* A 180 degree scan from the host, confirmed by the operator's button,
+	 * centred on the front (from -90 deg). */
 	log_clear();
 	req = (struct msg)MSG_INIT(SCAN_START);
 	req.u.scan_start.range_deg = 180;
 	assert_int_equal(link_call(l, &req, MSG_SCAN_ACCEPTED, &rep, 3000, &eb), 0);
-	assert_int_equal(rep->u.scan_accepted.confirm, 0);
+	assert_int_equal(rep->u.scan_accepted.confirm, 1);
 	msg_free(rep);
+	assert_true(wait_log("state: idle -> armed", 3000) >= 0);
+	button_press();
 	assert_true(wait_log("steps to the start angle -90 deg", 3000) >= 0);
 	/* Downloads in small chunks while the arm turns: the reads are served
 	 * beside the main loop and the scan still completes. */
@@ -492,7 +504,7 @@ static void test_boot_home_scan_download(void **state)
 		to.inflight = TRANSFER_INFLIGHT_MAX;
 		to.compress = false;
 		snprintf(dest, sizeof(dest), "%s/during.ppm", dir);
-		assert_true(wait_log("state: idle -> scanning", 3000) >= 0);
+		assert_true(wait_log("state: armed -> scanning (operator confirmed", 3000) >= 0);
 		while (wait_log("state: scanning -> ", 0) < 0 && n < 200) {
 			assert_int_equal(transfer_download(l, first_id, dest, &to, &tr, &eb), 0);
 			n++;
@@ -526,11 +538,11 @@ static void test_boot_home_scan_download(void **state)
 		assert_true(sm.range_deg == 180.0);
 		assert_true(sm.start_deg == -90.0);
 		assert_int_equal(sm.columns, 64);
-		printf("checked: remote start allowed by CONFIG_SET; 180 deg scan from %.0f deg, "
+		printf("checked: remote start confirmed by the button; 180 deg scan from %.0f deg, "
 		       "%u columns, stored in %d ms\n", sm.start_deg, sm.columns, ms);
 	}
 	req = (struct msg)MSG_INIT(CONFIG_SET);
-	req.u.config_set.key = "safety.allow_remote_start";
+	req.u.config_set.key = "motor.home_on_boot";
 	req.u.config_set.value = "maybe";
 	assert_true(link_call(l, &req, MSG_CONFIG_VALUE, &rep, 3000, &eb) < 0);
 	assert_non_null(strstr(eb.msg, "is not yes or no"));
@@ -628,10 +640,6 @@ static void test_reset_then_stall(void **state)
 	req = (struct msg)MSG_INIT(FAULT_RESET);
 	assert_int_equal(link_call(l, &req, MSG_OK, NULL, 3000, &eb), 0);
 	log_clear();
-	req = (struct msg)MSG_INIT(CONFIG_SET);
-	req.u.config_set.key = "safety.allow_remote_start";
-	req.u.config_set.value = "no";
-	assert_int_equal(link_call(l, &req, MSG_CONFIG_VALUE, NULL, 3000, &eb), 0);
 	req = (struct msg)MSG_INIT(HOME);
 	{
 		uint32_t id;

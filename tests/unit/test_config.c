@@ -185,6 +185,51 @@ static void test_save_key_keeps_the_rest(void **state)
 	unlink(p);
 }
 
+/* The host may not set the keys that govern safety or name a device or
+ * path; every other key goes through as config_set. */
+static void test_remote_set_refuses_station_only_keys(void **state)
+{
+	static const char *const only[] = { "board.pinmap", "camera.device", "storage.dir",
+					    "link.device", "safety.allow_remote_start",
+					    "safety.confirm_timeout_s" };
+	static const char *const value[] = { "/etc/passwd", "/dev/null", "/etc", "/dev/null",
+					     "yes", "3600" };
+	struct station_config cfg, before;
+	struct errbuf eb = { { 0 } };
+	char list[512];
+	int n;
+
+	(void)state;
+	config_defaults(&cfg);
+	before = cfg;
+	for (size_t i = 0; i < sizeof(only) / sizeof(only[0]); i++) {
+		assert_true(config_station_only(only[i]));
+		eb.msg[0] = 0;
+		assert_int_equal(config_set_remote(&cfg, only[i], value[i], &eb), -EACCES);
+		assert_non_null(strstr(eb.msg, only[i]));
+		assert_non_null(strstr(eb.msg, "station-only"));
+		assert_memory_equal(&cfg, &before, sizeof(cfg));
+	}
+	printf("refused: %s\n", eb.msg);
+	/* the station's own start-up overrides (--link, --storage) still work */
+	assert_int_equal(config_set(&cfg, "storage.dir", "/srv/scans", &eb), 0);
+	assert_false(config_station_only("motor.home_offset_deg"));
+	assert_false(config_station_only("no.such"));
+	assert_int_equal(config_set_remote(&cfg, "no.such", "1", &eb), -ENOENT);
+	assert_int_equal(config_set_remote(&cfg, "motor.home_offset_deg", "-3.5", &eb), 0);
+	assert_true(cfg.motor.home_offset_deg == -3.5);
+	assert_int_equal(config_set_remote(&cfg, "motor.max_speed_dps", "9000", &eb), -EINVAL);
+	n = config_station_only_list(list, sizeof(list));
+	assert_int_equal(n, (int)strlen(list));
+	assert_string_equal(list, "board.pinmap camera.device storage.dir link.device "
+			    "safety.allow_remote_start safety.confirm_timeout_s");
+	assert_int_equal(config_station_only_list(list, 10), -ENOSPC);
+	printf("checked: 6 station-only keys refused from the host (-EACCES, message names "
+	       "the key, config unchanged), config_set still takes them; "
+	       "motor.home_offset_deg -3.5 accepted; list '%s'\n", "board.pinmap ... "
+	       "safety.confirm_timeout_s");
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -194,6 +239,7 @@ int main(void)
 		cmocka_unit_test(test_long_line_is_an_error),
 		cmocka_unit_test(test_get_set_dump),
 		cmocka_unit_test(test_save_key_keeps_the_rest),
+		cmocka_unit_test(test_remote_set_refuses_station_only_keys),
 	};
 	return cmocka_run_group_tests_name("config", tests, NULL, NULL);
 }
