@@ -499,3 +499,24 @@ double scanmeta_row_mm(const struct scan_meta *m, double r)
 {
 	return m->row0_height_mm - (r + 0.5) * m->mm_per_row;
 }
+
+int scanmeta_check_id(const char *id, struct errbuf *eb)
+{
+	size_t n = id ? strlen(id) : 0;
+
+	if (n == 0)
+		return errbuf_set(eb, -EINVAL, "scan id is empty");
+	if (n >= SCANMETA_ID_MAX)
+		return errbuf_set(eb, -EINVAL, "scan id \"%.20s...\" has %zu characters, at most %d",
+				  id, n, SCANMETA_ID_MAX - 1);
+	for (size_t i = 0; i < n; i++) {
+		char c = id[i];
+
+		if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+		      c == '-' || c == '_'))
+			return errbuf_set(eb, -EINVAL, "scan id \"%s\": character %zu ('%c') not "
+					  "allowed (only A-Z a-z 0-9 - _)", id, i + 1,
+					  c >= 0x20 && c < 0x7f ? c : '?');
+	}
+	return 0;
+}

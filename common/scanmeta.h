@@ -85,6 +85,12 @@ int scanmeta_load(const char *path, struct scan_meta *m, struct errbuf *eb);
  * passes here round-trips); -EINVAL with the bad field named in eb. */
 int scanmeta_validate(const struct scan_meta *m, struct errbuf *eb);
 
+/* Checks a scan id wherever one is taken (command line, protocol, store):
+ * 1 to SCANMETA_ID_MAX - 1 (47) characters of A-Z a-z 0-9 '-' '_'. A longer
+ * id is refused, never cut. 0 or -EINVAL with eb saying why (eb may be
+ * NULL). */
+int scanmeta_check_id(const char *id, struct errbuf *eb);
+
 /* Angle (deg) of the centre of column c, height (mm) of the centre of row r. */
 double scanmeta_column_deg(const struct scan_meta *m, double c);
 double scanmeta_row_mm(const struct scan_meta *m, double r);

@@ -51,21 +51,7 @@ struct store {
 
 int store_check_id(const char *id)
 {
-	size_t n;
-
-	if (!id)
-		return -EINVAL;
-	n = strnlen(id, SCANMETA_ID_MAX);
-	if (n == 0 || n >= SCANMETA_ID_MAX)
-		return -EINVAL;
-	for (size_t i = 0; i < n; i++) {
-		char c = id[i];
-
-		if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
-		      c == '-' || c == '_'))
-			return -EINVAL;
-	}
-	return 0;
+	return scanmeta_check_id(id, NULL);
 }
 
 static int store_bad_id(const char *id, struct errbuf *eb)

@@ -560,6 +560,7 @@ static int cmd_config(int argc, char **argv, struct dev_opts *o)
 static int latest_scan(struct link *l, char id[48], struct errbuf *eb)
 {
 	struct msg req = MSG_INIT(SCAN_LIST), *rep;
+	size_t n;
 	int rc;
 
 	req.u.scan_list.start = 0;
@@ -571,10 +572,15 @@ static int latest_scan(struct link *l, char id[48], struct errbuf *eb)
 		msg_free(rep);
 		return errbuf_set(eb, -ENOENT, "the station has no stored scan");
 	}
-	snprintf(id, 48, "%.*s", (int)strcspn(rep->u.scan_list_reply.ids, "\n"),
-		 rep->u.scan_list_reply.ids);
+	n = strcspn(rep->u.scan_list_reply.ids, "\n");
+	if (n >= SCANMETA_ID_MAX) {	/* refused, not cut */
+		msg_free(rep);
+		return errbuf_set(eb, -EPROTO, "the station's newest scan id has %zu characters, "
+				  "at most %d", n, SCANMETA_ID_MAX - 1);
+	}
+	snprintf(id, 48, "%.*s", (int)n, rep->u.scan_list_reply.ids);
 	msg_free(rep);
-	return 0;
+	return scanmeta_check_id(id, eb) < 0 ? -EPROTO : 0;
 }
 
 static int list_scans(struct link *l, const char *cmd)
@@ -641,6 +647,8 @@ static int cmd_scans(int argc, char **argv, struct dev_opts *o)
 	if (!(strcmp(sub, "list") == 0 && argc - optind <= 1) &&
 	    !(strcmp(sub, "delete") == 0 && argc - optind == 2))
 		return usage_error(argv[0], "%s", "usage: scanfit scans [list] | scans delete ID");
+	if (strcmp(sub, "delete") == 0 && scanmeta_check_id(argv[optind + 1], &eb) < 0)
+		return usage_error(argv[0], "%s", eb.msg);
 	l = open_station(argv[0], o, &ec);
 	if (!l)
 		return ec;
@@ -835,6 +843,9 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 
 	if (argc - optind > 1)
 		return usage_error(argv[0], "unexpected argument '%s'", argv[optind + 1]);
+	if (optind < argc && strcmp(argv[optind], "latest") != 0 &&
+	    scanmeta_check_id(argv[optind], &eb) < 0)
+		return usage_error(argv[0], "%s", eb.msg);
 	l = open_station(argv[0], o, &ec);
 	if (!l)
 		return ec;

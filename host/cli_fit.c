@@ -9,8 +9,12 @@
 #include <cjson/cJSON.h>
 
 #include "host/cli.h"
+#include "host/deform.h"
 #include "host/landmarks.h"
 #include "host/session.h"
+
+#define FIT_STR(x) #x
+#define FIT_XSTR(x) FIT_STR(x)
 
 static const char fit_usage[] =
 	"SYNOPSIS\n"
@@ -34,7 +38,11 @@ static const char fit_usage[] =
 	"    -p, --param CURVE.NAME=V override a template parameter: CURVE is a curve\n"
 	"                             (mouth_upper1 .. eye_left_lower) with NAME w_rel or\n"
 	"                             h_rel, or an organ (mouth, eye_right, eye_left) with\n"
-	"                             NAME l_scale (half-width factor)\n"
+	"                             NAME l_scale (half-width factor); w_rel and h_rel\n"
+	"                             in [-" FIT_XSTR(TEMPLATE_REL_MAX) ", " FIT_XSTR(TEMPLATE_REL_MAX)
+	"], l_scale in [" FIT_XSTR(DEFORM_BOUND_LMIN) ", " FIT_XSTR(DEFORM_BOUND_LMAX) "]; anything else\n"
+	"                             (a curve the model has not, a NaN) is refused\n"
+	"                             (exit 2)\n"
 	"    -o, --out SESSION        session file to write (JSON)\n"
 	"        --json               print the report as one JSON object (keys include\n"
 	"                             rms_px_before, rms_px_after, organs, method)\n"
@@ -262,8 +270,13 @@ static int fit_run(int argc, char **argv)
 		code = cli_error("fit", cli_exit_for_input(rc), "model: %s", eb.msg);
 		goto out;
 	}
+	/* now checked against the model's own templates too */
 	for (uint32_t i = 0; i < nkeep; i++)
-		session_set_tparam(s, keep[i].curve, keep[i].name, keep[i].value, NULL);
+		if (session_set_tparam(s, keep[i].curve, keep[i].name, keep[i].value, &eb)) {
+			code = cli_usage_error("fit", "--param '%s.%s=%g': %s", keep[i].curve,
+					       keep[i].name, keep[i].value, eb.msg);
+			goto out;
+		}
 	rc = session_load_texture(s, o.texture, o.no_meta ? "" : o.meta, &eb);
 	if (rc) {
 		code = cli_error("fit", cli_exit_for_input(rc), "%s", eb.msg);

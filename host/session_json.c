@@ -12,6 +12,7 @@
 #include <cjson/cJSON.h>
 
 #include "host/session.h"
+#include "host/template.h"
 #include "host/undo.h"
 
 /* ---- writing ---------------------------------------------------------- */
@@ -405,6 +406,7 @@ static int parse_state(struct jctx *c, const struct session *s, const cJSON *o,
 		if (n && !st->tparams)
 			return -ENOMEM;
 		cJSON_ArrayForEach(it, tp) {
+			struct errbuf e2;
 			char f[64];
 			const cJSON *cv, *nm;
 			struct session_tparam *t = &st->tparams[i];
@@ -419,6 +421,9 @@ static int parse_state(struct jctx *c, const struct session *s, const cJSON *o,
 			    strlen(nm->valuestring) >= SESSION_NAME_MAX || !*cv->valuestring ||
 			    !*nm->valuestring)
 				return jerr(c, f, "curve and param names have 1 to 31 characters");
+			if ((rc = template_param_check(cv->valuestring, nm->valuestring, t->value,
+						       s->has_annot ? &s->annot : NULL, &e2)))
+				return errbuf_set(c->eb, -EINVAL, "%s: %s: %s", c->name, f, e2.msg);
 			snprintf(t->curve, sizeof(t->curve), "%s", cv->valuestring);
 			snprintf(t->name, sizeof(t->name), "%s", nm->valuestring);
 			st->ntparams++;

@@ -8,6 +8,7 @@
 
 #include "common/log.h"
 #include "host/session.h"
+#include "host/template.h"
 #include "host/undo.h"
 
 /* An operation: the state before it is packed first; on success that
@@ -461,8 +462,11 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
 		rc = check_name("parameter", name, eb);
 	if (rc)
 		return rc;
-	if (isinf(value))
-		return errbuf_set(eb, -EINVAL, "template %s.%s: value is infinite", curve, name);
+	/* NaN removes an override; any other value is checked against the
+	 * templates (the model's, once loaded) and their documented ranges. */
+	if (!isnan(value) &&
+	    (rc = template_param_check(curve, name, value, s->has_annot ? &s->annot : NULL, eb)))
+		return rc;
 	for (uint32_t i = 0; i < st->ntparams; i++)
 		if (!strcmp(st->tparams[i].curve, curve) && !strcmp(st->tparams[i].name, name))
 			at = (int)i;

@@ -1,6 +1,7 @@
 /* template.c - Equation 2 curve templates: frames, evaluation, least
  * squares fitting, parameter files. */
 #include "host/template.h"
+#include "host/deform.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -480,4 +481,74 @@ int template_to_json(const struct template_organ_params *tp, char **out)
 	*out = cJSON_PrintUnformatted(root);
 	cJSON_Delete(root);
 	return *out ? 0 : -ENOMEM;
+}
+
+/* Is curve c one of the loaded model's templates? */
+static int tparam_curve_loaded(const struct annotations *a, enum annot_curve c)
+{
+	if (!a)
+		return 1;
+	if (c == CURVE_MOUTH_MIDDLE2 && a->mouth_closed)
+		return 0;
+	return a->curves[c].n > 0;
+}
+
+int template_param_check(const char *target, const char *name, double value,
+			 const struct annotations *a, struct errbuf *eb)
+{
+	int c = annot_curve_parse(target);
+	double lo, hi;
+
+	if (c >= 0) {
+		if (strcmp(name, "w_rel") && strcmp(name, "h_rel"))
+			return errbuf_set(eb, -EINVAL, "template curve %s has no parameter '%s' "
+					  "(its parameters: w_rel, h_rel in [%g, %g])", target,
+					  name, -TEMPLATE_REL_MAX, TEMPLATE_REL_MAX);
+		if (!tparam_curve_loaded(a, (enum annot_curve)c))
+			return errbuf_set(eb, -EINVAL, "template curve %s is not in the loaded "
+					  "model's templates (%s)", target,
+					  c == CURVE_MOUTH_MIDDLE2 && a->mouth_closed ?
+					  "a closed mouth has one middle curve, mouth_middle1" :
+					  "its annotations have no such contour");
+		lo = -TEMPLATE_REL_MAX;
+		hi = TEMPLATE_REL_MAX;
+	} else {
+		int o;
+
+		for (o = 0; o < TEMPLATE_ORGANS; o++)
+			if (!strcmp(target, template_organ_name((enum template_organ)o)))
+				break;
+		if (o == TEMPLATE_ORGANS)
+			return errbuf_set(eb, -EINVAL, "template '%s' does not exist: a curve "
+					  "(mouth_upper1, mouth_upper2, mouth_middle1, "
+					  "mouth_middle2, mouth_lower, eye_right_upper, "
+					  "eye_right_lower, eye_left_upper, eye_left_lower) with "
+					  "w_rel or h_rel, or an organ (mouth, eye_right, eye_left) "
+					  "with l_scale", target);
+		if (strcmp(name, "l_scale"))
+			return errbuf_set(eb, -EINVAL, "template organ %s has no parameter '%s' "
+					  "(its parameter: l_scale in [%g, %g]; w_rel and h_rel "
+					  "belong to its curves)", target, name, DEFORM_BOUND_LMIN,
+					  DEFORM_BOUND_LMAX);
+		if (a) {
+			struct template_organ_params tp;
+
+			template_init(&tp, (enum template_organ)o, a->mouth_closed);
+			for (uint32_t k = 0; k < tp.ncurves; k++)
+				if (!tparam_curve_loaded(a, tp.curves[k].id))
+					return errbuf_set(eb, -EINVAL, "template organ %s is not in "
+							  "the loaded model's templates (no %s "
+							  "contour)", target,
+							  annot_curve_name(tp.curves[k].id));
+		}
+		lo = DEFORM_BOUND_LMIN;
+		hi = DEFORM_BOUND_LMAX;
+	}
+	if (!isfinite(value))
+		return errbuf_set(eb, -EINVAL, "template %s.%s: %.9g is not a finite number "
+				  "(allowed: [%g, %g])", target, name, value, lo, hi);
+	if (value < lo || value > hi)
+		return errbuf_set(eb, -EINVAL, "template %s.%s: %.9g is outside the allowed range "
+				  "[%g, %g]", target, name, value, lo, hi);
+	return 0;
 }

@@ -121,6 +121,21 @@ int template_parse_json(const char *json, size_t len, enum template_organ o,
 int template_load(const char *path, enum template_organ o,
 		  struct template_organ_params *tp, struct errbuf *eb);
 
+/* Checks one user override of a template parameter (session_set_tparam,
+ * --param, session JSON) before it is kept: target is a curve
+ * (annot_curve_name: "mouth_upper1" .. "eye_left_lower") with name "w_rel"
+ * or "h_rel", value in [-TEMPLATE_REL_MAX, TEMPLATE_REL_MAX], or an organ
+ * (template_organ_name: "mouth", "eye_right", "eye_left") with name
+ * "l_scale" (half-width factor), value in [DEFORM_BOUND_LMIN,
+ * DEFORM_BOUND_LMAX] of host/deform.h. With the loaded annotations a (NULL
+ * before a model is loaded) the curve or organ must also be one of the
+ * model's templates: its loop present, and no mouth_middle2 on a closed
+ * mouth. Returns 0 or -EINVAL: no such curve, organ or parameter (eb
+ * lists what exists), or a value out of range or not finite (eb names
+ * target.name and the allowed range). */
+int template_param_check(const char *target, const char *name, double value,
+			 const struct annotations *a, struct errbuf *eb);
+
 /* Serialises to a malloc'd JSON string (caller frees), frame included. */
 int template_to_json(const struct template_organ_params *tp, char **out);
 

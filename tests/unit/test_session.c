@@ -231,7 +231,30 @@ static void test_tparams(void **state)
 	assert_int_equal(session_set_tparam(s, "mouth", "w", INFINITY, &eb), -EINVAL);
 	printf("checked: %s\n", eb.msg);
 	assert_int_equal(session_set_tparam(s, "eye", "w", NAN, &eb), -ENOENT);
-	printf("checked: template overrides set/replace/remove; %u left\n", s->st.ntparams);
+	/* refused against the templates and their ranges, nothing kept */
+	assert_int_equal(session_set_tparam(s, "nose", "w_rel", 0.1, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "'nose' does not exist"));
+	assert_int_equal(session_set_tparam(s, "mouth", "l_scale", 1e308, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "mouth.l_scale: 1e+308 is outside the allowed range"));
+	printf("checked: %s\n", eb.msg);
+	assert_int_equal(session_set_tparam(s, "mouth_lower", "h", 0.1, &eb), -EINVAL);
+	assert_int_equal(s->st.ntparams, 1);
+	assert_true(s->st.tparams[0].value == 1.1);
+	/* with the model's annotations: a closed mouth has no mouth_middle2 */
+	annot_init(&s->annot);
+	for (int c = CURVE_MOUTH_UPPER1; c <= CURVE_EYE_LEFT_LOWER; c++)
+		if (c != CURVE_MOUTH_MIDDLE2)
+			assert_int_equal(annot_set_curve(&s->annot, (enum annot_curve)c,
+							 (const uint32_t[]){ 1, 2, 3 }, 3), 0);
+	s->annot.mouth_closed = 1;
+	s->has_annot = 1;
+	assert_int_equal(session_set_tparam(s, "mouth_middle1", "w_rel", -0.2, &eb), 0);
+	assert_int_equal(session_set_tparam(s, "mouth_middle2", "w_rel", -0.2, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "not in the loaded model's templates"));
+	printf("checked: %s\n", eb.msg);
+	assert_int_equal(s->st.ntparams, 2);
+	printf("checked: template overrides set/replace/remove; unknown curve, parameter, "
+	       "absurd value and a curve the model has not refused; %u left\n", s->st.ntparams);
 }
 
 static void test_fit_refuses(void **state)

@@ -16,6 +16,7 @@
 #include "host/mesh.h"
 #include "host/project.h"
 #include "host/template.h"
+#include "host/deform.h"
 
 static void random_frame(struct template_organ_params *tp, unsigned *seed)
 {
@@ -233,6 +234,69 @@ static void test_files(void **state)
 	printf("checked: missing file -> \"%s\"\n", eb.msg);
 }
 
+/* template_param_check: names against the templates (and the loaded
+ * model's), values against the documented ranges; messages name the
+ * curve or parameter and the allowed range. */
+static void expect_param(const char *t, const char *n, double v, const struct annotations *a,
+			 int want, const char *words)
+{
+	struct errbuf eb = { "" };
+	int rc = template_param_check(t, n, v, a, &eb);
+
+	printf("  %s.%s=%g%s: %d %s\n", t, n, v, a ? " (model loaded)" : "", rc,
+	       rc ? eb.msg : "(ok)");
+	assert_int_equal(rc, want);
+	if (want)
+		for (const char *w = words; *w; w += strlen(w) + 1)
+			assert_non_null(strstr(eb.msg, w));
+}
+
+static void test_param_check(void **state)
+{
+	struct annotations a;
+	uint32_t v[3] = { 1, 2, 3 };
+
+	(void)state;
+	expect_param("mouth_upper1", "w_rel", 0.3, NULL, 0, "");
+	expect_param("mouth_lower", "h_rel", -TEMPLATE_REL_MAX, NULL, 0, "");
+	expect_param("eye_left_lower", "h_rel", TEMPLATE_REL_MAX, NULL, 0, "");
+	expect_param("mouth", "l_scale", DEFORM_BOUND_LMIN, NULL, 0, "");
+	expect_param("eye_right", "l_scale", DEFORM_BOUND_LMAX, NULL, 0, "");
+	expect_param("nose", "w_rel", 0.1, NULL, -EINVAL, "'nose' does not exist\0mouth_upper1\0");
+	expect_param("nose_tip", "l_scale", 1, NULL, -EINVAL, "'nose_tip' does not exist\0");
+	expect_param("mouth_upper1", "w", 0.1, NULL, -EINVAL,
+		     "mouth_upper1 has no parameter 'w'\0w_rel, h_rel in [-1, 1]\0");
+	expect_param("mouth", "w_rel", 0.1, NULL, -EINVAL,
+		     "organ mouth has no parameter 'w_rel'\0l_scale in [0.9, 1.1]\0");
+	expect_param("mouth", "l_scale", 1e308, NULL, -EINVAL,
+		     "mouth.l_scale: 1e+308 is outside the allowed range [0.9, 1.1]\0");
+	expect_param("mouth", "l_scale", 1.1000001, NULL, -EINVAL, "outside\0");
+	expect_param("mouth_lower", "w_rel", -1.0000001, NULL, -EINVAL,
+		     "mouth_lower.w_rel\0[-1, 1]\0");
+	expect_param("mouth_lower", "w_rel", NAN, NULL, -EINVAL, "not a finite number\0[-1, 1]\0");
+	expect_param("mouth_lower", "w_rel", INFINITY, NULL, -EINVAL, "not a finite number\0");
+	/* A loaded model: closed mouth, no left eye contour. */
+	annot_init(&a);
+	for (int c = CURVE_MOUTH_UPPER1; c <= CURVE_EYE_RIGHT_LOWER; c++)
+		if (c != CURVE_MOUTH_MIDDLE2)
+			assert_int_equal(annot_set_curve(&a, (enum annot_curve)c, v, 3), 0);
+	a.mouth_closed = 1;
+	expect_param("mouth_middle1", "w_rel", 0.1, &a, 0, "");
+	expect_param("mouth", "l_scale", 1.0, &a, 0, "");
+	expect_param("eye_right_upper", "h_rel", 0.2, &a, 0, "");
+	expect_param("mouth_middle2", "w_rel", 0.1, &a, -EINVAL,
+		     "mouth_middle2 is not in the loaded model's templates\0closed mouth\0");
+	expect_param("eye_left_upper", "w_rel", 0.1, &a, -EINVAL,
+		     "eye_left_upper is not in the loaded model's templates\0");
+	expect_param("eye_left", "l_scale", 1.0, &a, -EINVAL,
+		     "organ eye_left is not in the loaded model's templates (no eye_left_upper\0");
+	annot_free(&a);
+	printf("checked: 5 valid overrides at the range ends; unknown curve/organ/parameter, "
+	       "out of range (1e308, just past each bound), NaN and inf refused naming "
+	       "target, parameter and range; against a closed-mouth model without a left eye: "
+	       "mouth_middle2, eye_left_upper, eye_left refused\n");
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -241,6 +305,7 @@ int main(void)
 		cmocka_unit_test(test_fit_from_rays),
 		cmocka_unit_test(test_fit_organ),
 		cmocka_unit_test(test_files),
+		cmocka_unit_test(test_param_check),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
