@@ -244,6 +244,53 @@ static void test_table_hash_and_document(void **state)
 	printf("checked: PROTOCOL.md lists the same %zu messages, codes and classes as the table\n", rows);
 }
 
+/* A scan id one character over the limit (SCANMETA_ID_MAX - 1 = 47) is
+ * refused by the encoder and by the decoder of every message that carries
+ * one, never cut. The decoder's input is built by hand: a 47-character id
+ * encoded, then its length field and text made one longer. */
+static void test_scan_id_over_limit(void **state)
+{
+	static const enum msg_type types[] = { MSG_SCAN_META, MSG_SCAN_DELETE, MSG_SCAN_READ };
+	char id47[48], id48[49];
+	uint8_t buf[256], bad[257];
+	struct errbuf eb = { "" };
+	struct msg m, d;
+
+	(void)state;
+	memset(id47, 'x', 47);
+	id47[47] = 0;
+	memset(id48, 'y', 48);
+	id48[48] = 0;
+	for (size_t t = 0; t < sizeof(types) / sizeof(types[0]); t++) {
+		const char **field;
+		long n;
+
+		memset(&m, 0, sizeof(m));
+		m.type = types[t];
+		m.req_id = 7;
+		field = types[t] == MSG_SCAN_META ? &m.u.scan_meta.scan_id :
+			types[t] == MSG_SCAN_DELETE ? &m.u.scan_delete.scan_id :
+			&m.u.scan_read.scan_id;
+		*field = id48;
+		assert_int_equal(msg_encode(&m, buf, sizeof(buf), &eb), -E2BIG);
+		assert_non_null(strstr(eb.msg, "48 characters, at most 47"));
+		*field = id47;
+		n = msg_encode(&m, buf, sizeof(buf), &eb);
+		assert_true(n > 0);
+		assert_int_equal(msg_decode(buf, (size_t)n, &d, &eb), 0);
+		/* header: type u8, req_id u32, then the id: length u32 (with NUL) */
+		assert_int_equal(buf[5], 48);
+		memcpy(bad, buf, 9);
+		bad[5] = 49;
+		memcpy(bad + 9, id48, 48);
+		memcpy(bad + 9 + 48, buf + 9 + 47, (size_t)n - 9 - 47);
+		assert_int_equal(msg_decode(bad, (size_t)n + 1, &d, &eb), -EBADMSG);
+		assert_non_null(strstr(eb.msg, "scan_id"));
+		printf("checked: %s: 47-char id round trip; 48 refused by encoder and decoder: %s\n",
+		       msg_type_name(types[t]), eb.msg);
+	}
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -251,6 +298,7 @@ int main(void)
 		cmocka_unit_test(test_bounds),
 		cmocka_unit_test(test_names_errors_dispatch),
 		cmocka_unit_test(test_table_hash_and_document),
+		cmocka_unit_test(test_scan_id_over_limit),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -418,10 +418,34 @@ static void test_load(void **state)
 	       "directory give errors naming the path\n");
 }
 
+static void test_check_id(void **state)
+{
+	struct errbuf eb = { "" };
+	char id[64];
+
+	(void)state;
+	assert_int_equal(scanmeta_check_id("20261214T044012Z-0001", &eb), 0);
+	memset(id, 'a', 47);
+	id[47] = 0;
+	assert_int_equal(scanmeta_check_id(id, &eb), 0);
+	id[47] = 'b';
+	id[48] = 0;
+	assert_int_equal(scanmeta_check_id(id, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "has 48 characters, at most 47"));
+	printf("checked: %s\n", eb.msg);
+	assert_int_equal(scanmeta_check_id("", &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "empty"));
+	assert_int_equal(scanmeta_check_id("../etc", &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "character 1 ('.') not allowed"));
+	assert_int_equal(scanmeta_check_id("a b", NULL), -EINVAL);
+	printf("checked: 21- and 47-char ids ok; 48 chars, empty, '.', ' ' refused: %s\n", eb.msg);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_round_trip),
+		cmocka_unit_test(test_check_id),
 		cmocka_unit_test(test_geometry_helpers),
 		cmocka_unit_test(test_every_field_missing_and_mistyped),
 		cmocka_unit_test(test_every_bad_value),
