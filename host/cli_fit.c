@@ -9,8 +9,12 @@
 #include <cjson/cJSON.h>
 
 #include "host/cli.h"
+#include "host/deform.h"
 #include "host/landmarks.h"
 #include "host/session.h"
+
+#define FIT_STR(x) #x
+#define FIT_XSTR(x) FIT_STR(x)
 
 static const char fit_usage[] =
 	"SYNOPSIS\n"
@@ -34,17 +38,19 @@ static const char fit_usage[] =
 	"    -p, --param CURVE.NAME=V override a template parameter: CURVE is a curve\n"
 	"                             (mouth_upper1 .. eye_left_lower) with NAME w_rel or\n"
 	"                             h_rel, or an organ (mouth, eye_right, eye_left) with\n"
-	"                             NAME l_scale (half-width factor)\n"
+	"                             NAME l_scale (half-width factor); w_rel and h_rel\n"
+	"                             in [-" FIT_XSTR(TEMPLATE_REL_MAX) ", " FIT_XSTR(TEMPLATE_REL_MAX)
+	"], l_scale in [" FIT_XSTR(DEFORM_BOUND_LMIN) ", " FIT_XSTR(DEFORM_BOUND_LMAX) "]; anything else\n"
+	"                             (a curve the model has not, a NaN) is refused\n"
+	"                             (exit 2)\n"
 	"        --stages LIST        the fit stages to run, comma-separated, in this\n"
 	"                             order whatever the order given: place (yaw, axis,\n"
 	"                             height, width/height/depth scale to the marks'\n"
 	"                             rays), shape (the head's proportions), deform\n"
 	"                             (free-form: the whole mesh follows the marks onto\n"
 	"                             their rays), templates (mouth and eye curves),\n"
-	"                             all; default place,deform,templates (shape is\n"
-	"                             experimental: see host/GEOMETRY.md). The texture\n"
-	"                             mapping from the fitted\n"
-	"                             model's own projection always follows\n"
+	"                             all (the default). The texture mapping from the\n"
+	"                             fitted model's own projection always follows\n"
 	"        --huber MM           robust loss threshold of place and shape: marks\n"
 	"                             farther than this from their rays pull less\n"
 	"                             (default 3 mm; 0.1..50)\n"
@@ -325,8 +331,13 @@ static int fit_run(int argc, char **argv)
 		code = cli_error("fit", cli_exit_for_input(rc), "model: %s", eb.msg);
 		goto out;
 	}
+	/* now checked against the model's own templates too */
 	for (uint32_t i = 0; i < nkeep; i++)
-		session_set_tparam(s, keep[i].curve, keep[i].name, keep[i].value, NULL);
+		if (session_set_tparam(s, keep[i].curve, keep[i].name, keep[i].value, &eb)) {
+			code = cli_usage_error("fit", "--param '%s.%s=%g': %s", keep[i].curve,
+					       keep[i].name, keep[i].value, eb.msg);
+			goto out;
+		}
 	if (o.stages || o.huber > 0) {
 		uint32_t mask = SESSION_STAGES_DEFAULT;
 		rc = o.stages ? session_stages_parse(o.stages, &mask, &eb) : 0;
