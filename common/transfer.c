@@ -15,7 +15,6 @@
 #include "common/transfer.h"
 #include "common/zchunk.h"
 
-#define CHECKPOINT_BYTES (8u * 1024 * 1024)
 #define SIDECAR_MAX      4096
 
 static double now_s(void)
@@ -207,17 +206,30 @@ struct dl {
 	struct errbuf *eb;
 	char part[4096], side[4096];
 	int fd;
-	struct sha256_ctx *sha;
 	uint64_t total, done, last_ckpt;
+	double last_ckpt_s;
 	char expect[SHA256_HEX];
 	uint8_t *zbuf;
 	double t0;
-	uint64_t gen;
+	uint32_t chunk;		/* current adaptive chunk size */
+	double rate;		/* measured file bytes/s (EWMA), 0 until known */
+	double last_done_s;	/* when the last chunk was stored */
+	uint64_t rx_seen;	/* link payload_received at the last progress */
+	double progress_s;	/* when bytes last arrived */
+	double last_report_s;
+	const char *why;	/* the last recovery, for the progress note */
 };
 
 static bool is_link_loss(int rc)
 {
 	return rc == -ECONNRESET || rc == -ENOTCONN || rc == -ETIMEDOUT;
+}
+
+/* Sets a local-file error (the result's local_error tells the caller). */
+static int dl_local_error(struct dl *d, int rc, const char *path)
+{
+	d->r.local_error = true;
+	return errbuf_set(d->eb, rc, "%s: %s", path, strerror(-rc));
 }
 
 /* Waits for a (new) session after a loss; counts reconnects. */
@@ -237,91 +249,125 @@ static int dl_reconnect(struct dl *d)
 	return 0;
 }
 
+int transfer_call(struct link *l, const struct msg *req, enum msg_type expect, struct msg **rep,
+		  const struct transfer_opts *o, struct errbuf *eb)
+{
+	int reconnect_ms = o && o->reconnect_timeout_ms ? o->reconnect_timeout_ms : TRANSFER_RECONNECT_MS;
+	int call_ms = o && o->stall_timeout_ms ? o->stall_timeout_ms : TRANSFER_STALL_MS;
+	unsigned max = o && o->max_reconnects ? o->max_reconnects : TRANSFER_RECONNECTS_MAX;
+	int rc;
+
+	for (unsigned tries = 0;; tries++) {
+		rc = link_wait_connected(l, reconnect_ms, eb);
+		if (rc < 0)
+			return rc;
+		rc = link_call(l, req, expect, rep, call_ms, eb);
+		if (rc == 0 || !is_link_loss(rc) || tries >= max)
+			return rc;
+		log_info("%s: session lost (%s); asking again", msg_type_name(req->type), strerror(-rc));
+	}
+}
+
 static int dl_meta(struct dl *d)
 {
 	struct msg req = MSG_INIT(SCAN_META), *rep = NULL;
+	uint8_t tmp[SHA256_BYTES];
 	int rc;
 
 	req.u.scan_meta.scan_id = d->scan_id;
-	for (;;) {
-		rc = link_wait_connected(d->l, d->o.reconnect_timeout_ms, d->eb);
-		if (rc < 0)
-			return rc;
-		rc = link_call(d->l, &req, MSG_SCAN_META_REPLY, &rep, d->o.request_timeout_ms, d->eb);
-		if (rc == 0)
-			break;
-		if (!is_link_loss(rc))
-			return rc;
-		if ((rc = dl_reconnect(d)) < 0)
-			return rc;
-	}
+	rc = transfer_call(d->l, &req, MSG_SCAN_META_REPLY, &rep, &d->o, d->eb);
+	if (rc < 0)
+		return rc;
 	d->total = rep->u.scan_meta_reply.texture_bytes;
 	snprintf(d->expect, sizeof(d->expect), "%s", rep->u.scan_meta_reply.texture_sha256);
 	msg_free(rep);
-	{
-		uint8_t tmp[SHA256_BYTES];
-		if (sha256_from_hex(d->expect, tmp) < 0)
-			return errbuf_set(d->eb, -EPROTO, "scan %s: station sent a malformed SHA-256 \"%s\"",
-					  d->scan_id, d->expect);
-	}
+	if (sha256_from_hex(d->expect, tmp) < 0)
+		return errbuf_set(d->eb, -EPROTO, "scan %s: station sent a malformed SHA-256 \"%s\"",
+				  d->scan_id, d->expect);
 	return 0;
 }
 
-/* Opens the .part file, resuming from the sidecar when it matches. */
-static int dl_open_part(struct dl *d)
+int transfer_lock_part(const char *dest_path, struct errbuf *eb)
+{
+	char part[4096];
+	struct stat a, b;
+
+	if (strlen(dest_path) + sizeof(TRANSFER_SIDECAR_SUFFIX) >= sizeof(part))
+		return errbuf_set(eb, -ENAMETOOLONG, "%s: path too long", dest_path);
+	snprintf(part, sizeof(part), "%s%s", dest_path, TRANSFER_PART_SUFFIX);
+	for (;;) {
+		struct flock fl = { .l_type = F_WRLCK, .l_whence = SEEK_SET };
+		int fd = open(part, O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+
+		if (fd < 0)
+			return errbuf_set(eb, -errno, "%s: %s", part, strerror(errno));
+		if (fcntl(fd, F_SETLK, &fl) < 0) {
+			int e = errno;
+			struct flock q = { .l_type = F_WRLCK, .l_whence = SEEK_SET };
+
+			if (e == EACCES || e == EAGAIN) {
+				long pid = fcntl(fd, F_GETLK, &q) == 0 && q.l_type != F_UNLCK ? (long)q.l_pid : 0;
+
+				close(fd);
+				if (pid > 0)
+					return errbuf_set(eb, -EBUSY, "%s is being downloaded by PID %ld (it "
+							  "holds the lock on %s); wait for it to finish",
+							  dest_path, pid, part);
+				return errbuf_set(eb, -EBUSY, "%s is being downloaded by another process "
+						  "(it holds the lock on %s)", dest_path, part);
+			}
+			close(fd);
+			return errbuf_set(eb, -e, "%s: cannot lock: %s", part, strerror(e));
+		}
+		/* The holder we waited behind may have renamed the .part into
+		 * place: then our fd is the finished file, not the .part. */
+		if (fstat(fd, &a) == 0 && stat(part, &b) == 0 && a.st_ino == b.st_ino && a.st_dev == b.st_dev)
+			return fd;
+		close(fd);
+	}
+}
+
+/* Opens (locked) the .part file, resuming from the sidecar when it matches. */
+static int dl_open_part(struct dl *d, const char *dest)
 {
 	struct sidecar s;
 	struct stat st;
-	uint8_t *buf;
 
+	d->fd = transfer_lock_part(dest, d->eb);
+	if (d->fd < 0) {
+		d->r.local_error = true;
+		return d->fd;
+	}
 	if (sidecar_load(d->side, &s) == 0 && !strcmp(s.scan_id, d->scan_id) &&
 	    !strcmp(s.sha256, d->expect) && s.total == d->total &&
-	    (d->fd = open(d->part, O_RDWR | O_CLOEXEC)) >= 0) {
-		if (fstat(d->fd, &st) == 0 && (uint64_t)st.st_size >= s.offset &&
-		    ftruncate(d->fd, (off_t)s.offset) == 0 && (buf = malloc(1 << 20))) {
-			uint64_t off = 0;
-			while (off < s.offset) {
-				size_t n = s.offset - off < (1 << 20) ? (size_t)(s.offset - off) : (1 << 20);
-				ssize_t k = pread(d->fd, buf, n, (off_t)off);
-				if (k <= 0)
-					break;
-				sha256_update(d->sha, buf, (size_t)k);
-				off += (uint64_t)k;
-			}
-			free(buf);
-			if (off == s.offset) {
-				d->done = d->last_ckpt = d->r.resumed_from = off;
-				log_info("download %s: resuming %s at %" PRIu64 " of %" PRIu64, d->scan_id,
-					 d->part, off, d->total);
-				return 0;
-			}
-			/* Could not re-read: start over with a fresh hash. */
-			sha256_free(d->sha);
-			if (!(d->sha = sha256_new()))
-				return -ENOMEM;
-		}
-		close(d->fd);
+	    fstat(d->fd, &st) == 0 && (uint64_t)st.st_size >= s.offset &&
+	    ftruncate(d->fd, (off_t)s.offset) == 0) {
+		d->done = d->last_ckpt = d->r.resumed_from = s.offset;
+		log_info("download %s: resuming %s at %" PRIu64 " of %" PRIu64, d->scan_id, d->part,
+			 s.offset, d->total);
+		return 0;
 	}
-	d->fd = open(d->part, O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-	if (d->fd < 0)
-		return errbuf_set(d->eb, -errno, "%s: %s", d->part, strerror(errno));
 	unlink(d->side);
+	if (ftruncate(d->fd, 0) < 0)
+		return dl_local_error(d, -errno, d->part);
 	return 0;
 }
 
 static int dl_checkpoint(struct dl *d)
 {
 	struct sidecar s;
+	int rc;
 
 	if (fdatasync(d->fd) < 0)
-		return errbuf_set(d->eb, -errno, "%s: %s", d->part, strerror(errno));
+		return dl_local_error(d, -errno, d->part);
 	snprintf(s.scan_id, sizeof(s.scan_id), "%s", d->scan_id);
 	snprintf(s.sha256, sizeof(s.sha256), "%s", d->expect);
 	s.total = d->total;
 	s.offset = d->done;
 	d->last_ckpt = d->done;
-	if (sidecar_save(d->side, &s) < 0)
-		return errbuf_set(d->eb, -EIO, "%s: cannot write the resume sidecar", d->side);
+	d->last_ckpt_s = now_s();
+	if ((rc = sidecar_save(d->side, &s)) < 0)
+		return dl_local_error(d, rc, d->side);
 	return 0;
 }
 
@@ -350,32 +396,96 @@ static int dl_store(struct dl *d, const struct msg *rep, uint64_t off, uint32_t 
 		if (k < 0 && errno == EINTR)
 			continue;
 		if (k < 0)
-			return errbuf_set(d->eb, -errno, "%s: %s", d->part, strerror(errno));
+			return dl_local_error(d, -errno, d->part);
 		got += (size_t)k;
 	}
-	sha256_update(d->sha, p, len);
 	d->done += len;
 	d->r.wire_data_bytes += sd->data.len;
 	return 0;
 }
 
-static int dl_progress(struct dl *d)
+/* After a stored chunk: measures the rate and sizes the next chunks so one
+ * takes about TRANSFER_CHUNK_SECONDS on this line. */
+static void dl_adapt(struct dl *d, uint32_t len, unsigned outstanding)
+{
+	double t = now_s(), dt = t - d->last_done_s;
+
+	d->last_done_s = t;
+	/* The interval between two completions measures the line only while
+	 * other requests were queued behind this one. */
+	if (outstanding > 0 && dt > 0.0005) {
+		double inst = len / dt;
+		d->rate = d->rate > 0 ? 0.7 * d->rate + 0.3 * inst : inst;
+	}
+	if (d->rate > 0) {
+		double want = d->rate * TRANSFER_CHUNK_SECONDS;
+		if (want > d->o.chunk)
+			want = d->o.chunk;
+		if (want < TRANSFER_CHUNK_MIN)
+			want = TRANSFER_CHUNK_MIN;
+		/* grow at most 2x per chunk (a burst is not a line rate) */
+		if (want > 2.0 * d->chunk)
+			want = 2.0 * d->chunk;
+		d->chunk = (uint32_t)want;
+	}
+}
+
+static int dl_progress(struct dl *d, bool force)
 {
 	struct transfer_progress p;
-	double el = now_s() - d->t0;
+	struct link_stats ls;
+	double t = now_s(), el = t - d->t0;
 
-	if (!d->o.progress)
+	if (!d->o.progress || (!force && t - d->last_report_s < 0.1))
 		return 0;
+	d->last_report_s = t;
+	link_get_stats(d->l, &ls);
 	p.done = d->done;
 	p.total = d->total;
 	p.resumed_from = d->r.resumed_from;
 	p.elapsed_s = el;
 	p.rate_bps = el > 0 ? (double)(d->done - d->r.resumed_from) / el : 0;
 	p.reconnects = d->r.reconnects;
+	p.chunk = d->chunk;
+	p.line_rate_bps = d->rate;
+	p.stalled_s = t - d->progress_s;
+	p.stall_timeout_s = d->o.stall_timeout_ms / 1000.0;
+	p.retransmissions = ls.retransmissions;
+	p.bad_crc = ls.bad_crc;
+	p.why = d->why;
 	if (d->o.progress(&p, d->o.ctx))
 		return errbuf_set(d->eb, -ECANCELED, "download of %s cancelled at %" PRIu64 " of %" PRIu64,
 				  d->scan_id, d->done, d->total);
 	return 0;
+}
+
+/* Waits for the reply to id as long as bytes keep arriving on the link:
+ * -ETIMEDOUT only after stall_timeout_ms without any. */
+static int dl_wait(struct dl *d, uint32_t id, struct msg **rep)
+{
+	for (;;) {
+		struct link_stats ls;
+		int rc = link_poll_reply(d->l, id, rep, 200);
+		double t = now_s();
+
+		link_get_stats(d->l, &ls);
+		if (ls.payload_received != d->rx_seen) {
+			d->rx_seen = ls.payload_received;
+			d->progress_s = t;
+		}
+		if (rc != -ETIMEDOUT) {
+			if (rc == 0)
+				d->progress_s = t;
+			return rc;
+		}
+		if ((rc = dl_progress(d, false)) < 0)
+			return rc;
+		if ((t - d->progress_s) * 1000.0 >= d->o.stall_timeout_ms) {
+			link_forget(d->l, id);
+			d->why = "no data";
+			return -ETIMEDOUT;
+		}
+	}
 }
 
 /* The chunk loop: keeps up to `inflight` reads outstanding. */
@@ -388,13 +498,14 @@ static int dl_loop(struct dl *d)
 	uint64_t next = d->done;
 	int rc = 0;
 
+	d->progress_s = d->last_done_s = now_s();
 	while (d->done < d->total) {
 		struct msg *rep = NULL;
 
 		while (n < d->o.inflight && next < d->total) {
 			struct msg req = MSG_INIT(SCAN_READ);
 			unsigned slot = (head + n) % TRANSFER_INFLIGHT_MAX;
-			uint32_t len = d->total - next < d->o.chunk ? (uint32_t)(d->total - next) : d->o.chunk;
+			uint32_t len = d->total - next < d->chunk ? (uint32_t)(d->total - next) : d->chunk;
 
 			req.u.scan_read.scan_id = d->scan_id;
 			req.u.scan_read.file = MSG_FILE_TEXTURE;
@@ -412,7 +523,9 @@ static int dl_loop(struct dl *d)
 			d->r.requests++;
 		}
 		if (n && rc == 0)
-			rc = link_wait_reply(d->l, ids[head], &rep, d->o.request_timeout_ms);
+			rc = dl_wait(d, ids[head], &rep);
+		if (rc == -ECANCELED)
+			return rc;
 		if (rc == 0 && rep && rep->type == MSG_SCAN_DATA) {
 			rc = dl_store(d, rep, offs[head], lens[head]);
 			msg_free(rep);
@@ -420,9 +533,12 @@ static int dl_loop(struct dl *d)
 				return rc;
 			head = (head + 1) % TRANSFER_INFLIGHT_MAX;
 			n--;
-			if (d->done - d->last_ckpt >= CHECKPOINT_BYTES && (rc = dl_checkpoint(d)) < 0)
+			dl_adapt(d, lens[head ? head - 1 : TRANSFER_INFLIGHT_MAX - 1], n);
+			if ((d->done - d->last_ckpt >= TRANSFER_CKPT_BYTES ||
+			     now_s() - d->last_ckpt_s >= TRANSFER_CKPT_SECONDS) && d->done < d->total &&
+			    (rc = dl_checkpoint(d)) < 0)
 				return rc;
-			if ((rc = dl_progress(d)) < 0)
+			if ((rc = dl_progress(d, true)) < 0)
 				return rc;
 			continue;
 		}
@@ -438,16 +554,60 @@ static int dl_loop(struct dl *d)
 		}
 		if (!is_link_loss(rc))
 			return errbuf_set(d->eb, rc, "download of %s: %s", d->scan_id, strerror(-rc));
-		/* Session lost or reply timed out: drop what is outstanding, resume. */
+		/* Session lost or no data for stall_timeout: drop what is
+		 * outstanding, resume from what is stored, in smaller chunks. */
+		if (rc != -ETIMEDOUT)
+			d->why = "session lost";
+		log_info("download %s: %s at %" PRIu64 " of %" PRIu64 "; asking again", d->scan_id,
+			 d->why ? d->why : "timeout", d->done, d->total);
 		for (unsigned i = 0; i < n; i++)
 			link_forget(d->l, ids[(head + i) % TRANSFER_INFLIGHT_MAX]);
 		n = 0;
 		next = d->done;
+		if (d->chunk > TRANSFER_CHUNK_MIN)
+			d->chunk = d->chunk / 2 > TRANSFER_CHUNK_MIN ? d->chunk / 2 : TRANSFER_CHUNK_MIN;
+		if (d->done > d->last_ckpt && (rc = dl_checkpoint(d)) < 0)
+			return rc;
 		rc = dl_reconnect(d);
 		if (rc < 0)
 			return rc;
+		d->progress_s = d->last_done_s = now_s();
 	}
 	return 0;
+}
+
+/* Hashes what is on disk in the .part (after the last write and fsync). */
+static int dl_hash_file(struct dl *d, char hex[SHA256_HEX])
+{
+	struct sha256_ctx *sha = sha256_new();
+	uint8_t *buf = malloc(1 << 20), dig[SHA256_BYTES];
+	uint64_t off = 0;
+	int rc = 0;
+
+	if (!sha || !buf) {
+		rc = -ENOMEM;
+		goto out;
+	}
+	while (off < d->total) {
+		size_t want = d->total - off < (1 << 20) ? (size_t)(d->total - off) : (1 << 20);
+		ssize_t k = pread(d->fd, buf, want, (off_t)off);
+
+		if (k < 0 && errno == EINTR)
+			continue;
+		if (k <= 0) {
+			rc = k < 0 ? -errno : -EIO;
+			goto out;
+		}
+		sha256_update(sha, buf, (size_t)k);
+		off += (uint64_t)k;
+	}
+	sha256_final(sha, dig);
+	sha = NULL;
+	sha256_to_hex(dig, hex);
+out:
+	sha256_free(sha);
+	free(buf);
+	return rc;
 }
 
 int transfer_download(struct link *l, const char *scan_id, const char *dest_path,
@@ -455,8 +615,8 @@ int transfer_download(struct link *l, const char *scan_id, const char *dest_path
 		      struct errbuf *eb)
 {
 	struct dl d = { .l = l, .scan_id = scan_id, .eb = eb, .fd = -1 };
-	uint8_t dig[SHA256_BYTES];
 	char got[SHA256_HEX];
+	struct stat st;
 	int rc;
 
 	d.o = o ? *o : TRANSFER_OPTS_INIT;
@@ -468,58 +628,75 @@ int transfer_download(struct link *l, const char *scan_id, const char *dest_path
 		d.o.inflight = 4;
 	if (d.o.inflight > TRANSFER_INFLIGHT_MAX)
 		d.o.inflight = TRANSFER_INFLIGHT_MAX;
-	if (!d.o.request_timeout_ms)
-		d.o.request_timeout_ms = 10000;
+	if (!d.o.stall_timeout_ms)
+		d.o.stall_timeout_ms = TRANSFER_STALL_MS;
 	if (!d.o.reconnect_timeout_ms)
-		d.o.reconnect_timeout_ms = 30000;
+		d.o.reconnect_timeout_ms = TRANSFER_RECONNECT_MS;
 	if (!d.o.max_reconnects)
-		d.o.max_reconnects = 100;
-	d.t0 = now_s();
+		d.o.max_reconnects = TRANSFER_RECONNECTS_MAX;
+	d.chunk = d.o.chunk < TRANSFER_CHUNK_START ? d.o.chunk : TRANSFER_CHUNK_START;
+	if (d.o.line_bps > 0 && d.o.line_bps * TRANSFER_CHUNK_SECONDS < d.chunk)
+		d.chunk = d.o.line_bps * TRANSFER_CHUNK_SECONDS < TRANSFER_CHUNK_MIN ? TRANSFER_CHUNK_MIN :
+			(uint32_t)(d.o.line_bps * TRANSFER_CHUNK_SECONDS);
+	d.t0 = d.last_ckpt_s = now_s();
 	if (strlen(dest_path) + sizeof(TRANSFER_SIDECAR_SUFFIX) >= sizeof(d.part))
 		return errbuf_set(eb, -ENAMETOOLONG, "%s: path too long", dest_path);
 	snprintf(d.part, sizeof(d.part), "%s%s", dest_path, TRANSFER_PART_SUFFIX);
 	snprintf(d.side, sizeof(d.side), "%s%s", dest_path, TRANSFER_SIDECAR_SUFFIX);
-	d.sha = sha256_new();
 	d.zbuf = malloc(d.o.chunk);
-	if (!d.sha || !d.zbuf) {
+	if (!d.zbuf) {
 		rc = errbuf_set(eb, -ENOMEM, "out of memory");
 		goto out;
 	}
-	if ((rc = dl_meta(&d)) < 0 || (rc = dl_open_part(&d)) < 0)
+	if ((rc = dl_meta(&d)) < 0 || (rc = dl_open_part(&d, dest_path)) < 0)
 		goto out;
 	rc = dl_loop(&d);
 	if (rc < 0) {
-		if (d.done > d.last_ckpt)
+		if (d.done > d.last_ckpt && !d.r.local_error)
 			dl_checkpoint(&d);
 		goto out;
 	}
-	sha256_final(d.sha, dig);
-	d.sha = NULL;
-	sha256_to_hex(dig, got);
-	snprintf(d.r.sha256, sizeof(d.r.sha256), "%s", got);
-	if (strcmp(got, d.expect)) {
-		close(d.fd);
-		d.fd = -1;
+	/* Verify what is kept: the bytes on disk after the last write and
+	 * fsync, not the bytes received. */
+	if (fsync(d.fd) < 0) {
+		rc = dl_local_error(&d, -errno, d.part);
+		goto out;
+	}
+	if (fstat(d.fd, &st) < 0 || (uint64_t)st.st_size != d.total) {
+		rc = errbuf_set(eb, -EBADMSG, "%s: %lld bytes on disk, the scan has %" PRIu64,
+				d.part, (long long)st.st_size, d.total);
+		d.r.local_error = true;
 		unlink(d.part);
 		unlink(d.side);
-		rc = errbuf_set(eb, -EBADMSG, "scan %s: SHA-256 of the %" PRIu64 " bytes received is %s, "
+		goto out;
+	}
+	if ((rc = dl_hash_file(&d, got)) < 0) {
+		rc = dl_local_error(&d, rc, d.part);
+		goto out;
+	}
+	snprintf(d.r.sha256, sizeof(d.r.sha256), "%s", got);
+	if (strcmp(got, d.expect)) {
+		unlink(d.part);
+		unlink(d.side);
+		rc = errbuf_set(eb, -EBADMSG, "scan %s: SHA-256 of the %" PRIu64 " bytes written is %s, "
 				"the station announced %s; partial file removed", scan_id, d.total, got, d.expect);
 		goto out;
 	}
-	if (fdatasync(d.fd) < 0 || rename(d.part, dest_path) < 0) {
-		rc = errbuf_set(eb, -errno, "%s: %s", dest_path, strerror(errno));
+	/* Still holding the lock on the .part: rename, then drop it. */
+	if (rename(d.part, dest_path) < 0) {
+		rc = dl_local_error(&d, -errno, dest_path);
 		goto out;
 	}
 	unlink(d.side);
 	d.r.bytes = d.total;
-	dl_progress(&d);
+	d.done = d.total;
+	dl_progress(&d, true);
 out:
 	d.r.seconds = now_s() - d.t0;
 	if (res)
 		*res = d.r;
 	if (d.fd >= 0)
 		close(d.fd);
-	sha256_free(d.sha);
 	free(d.zbuf);
 	return rc;
 }

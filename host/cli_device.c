@@ -5,6 +5,10 @@
 
 #include <errno.h>
 #include <getopt.h>
+#include <limits.h>
+#include <stdarg.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -27,6 +31,10 @@
 #define DEFAULT_CALL_MS     10000
 #define HOME_TIMEOUT_MS     180000
 #define SCAN_TIMEOUT_MS     900000
+#define DOWNLOAD_STALL_NOTE_S   3.0	/* say so after this long without data */
+#define DOWNLOAD_SLOW_NOTE_S    3.0	/* judge the line's speed after this long */
+#define DOWNLOAD_LOSSY_NOTE_FRAMES 20	/* say "lossy" after this many corrupt frames */
+#define DOWNLOAD_SPACE_MARGIN   (1u << 20)
 
 static volatile sig_atomic_t interrupted;
 
@@ -40,6 +48,7 @@ static void on_sigint(int sig)
 struct dev_opts {
 	struct station_addr addr;
 	int connect_ms;
+	bool timeout_given;	/* --timeout: also "no progress for this long" */
 	int quiet;
 	int progress;		/* 0 auto (TTY), 1 always, -1 never */
 };
@@ -94,6 +103,7 @@ static int common_opt(const char *cmd, int c, struct dev_opts *o)
 			return usage_error(cmd, "--timeout takes seconds from 1 to 3600, not '%s'",
 					   optarg) ? -2 : -2;
 		o->connect_ms = (int)v * 1000;
+		o->timeout_given = true;
 		return 1;
 	case 'q':
 		o->quiet = 1;
@@ -510,7 +520,7 @@ static int latest_scan(struct link *l, char id[48], struct errbuf *eb)
 
 	req.u.scan_list.start = 0;
 	req.u.scan_list.max = 1;
-	rc = link_call(l, &req, MSG_SCAN_LIST_REPLY, &rep, DEFAULT_CALL_MS, eb);
+	rc = transfer_call(l, &req, MSG_SCAN_LIST_REPLY, &rep, NULL, eb);
 	if (rc < 0)
 		return rc;
 	if (rep->u.scan_list_reply.count == 0) {
@@ -727,12 +737,63 @@ follow:
 
 /* ---- download --------------------------------------------------------- */
 
+/* What the download's progress callback shows: the bar, and a line when the
+ * line is slow, stalled or lossy, with the reason. */
+struct dl_ui {
+	struct progress bar;
+	const struct dev_opts *o;
+	uint32_t line_bps;	/* the serial line's raw rate, 0 unknown (USB) */
+	bool said_slow, in_stall;
+	uint64_t said_bad;
+};
+
+static void dl_note(struct dl_ui *u, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void dl_note(struct dl_ui *u, const char *fmt, ...)
+{
+	va_list ap;
+
+	if (u->o->quiet)
+		return;
+	progress_finish(&u->bar);
+	fprintf(stderr, "download: ");
+	va_start(ap, fmt);
+	vfprintf(stderr, fmt, ap);
+	va_end(ap);
+	fputc('\n', stderr);
+}
+
 static int download_progress(const struct transfer_progress *p, void *ctx)
 {
-	struct progress *bar = ctx;
+	struct dl_ui *u = ctx;
+	double left = p->rate_bps > 0 ? (p->total - p->done) / p->rate_bps : -1;
 
-	bar->total = p->total;
-	progress_update(bar, p->done, p->rate_bps, true);
+	if (p->stalled_s >= DOWNLOAD_STALL_NOTE_S && !u->in_stall) {
+		u->in_stall = true;
+		dl_note(u, "no data from the station for %.0f s at %.1f of %.1f MB (line cut, unplugged or "
+			"station busy); asking again after %.0f s without data (--timeout)", p->stalled_s,
+			p->done / 1e6, p->total / 1e6, p->stall_timeout_s);
+	} else if (p->stalled_s < 1.0 && u->in_stall) {
+		u->in_stall = false;
+		dl_note(u, "data flowing again (%s)", p->why ? p->why : "recovered");
+	}
+	if (!u->said_slow && p->elapsed_s >= DOWNLOAD_SLOW_NOTE_S && p->line_rate_bps > 0 && left > 5) {
+		u->said_slow = true;
+		if (u->line_bps && p->line_rate_bps < 2.0 * u->line_bps)
+			dl_note(u, "slow line: %.1f kB/s on a %u baud serial line (%.1f kB/s raw, %.0f%%); "
+				"%.0f kB chunks; about %.0f s left", p->line_rate_bps / 1e3, u->line_bps * 10,
+				u->line_bps / 1e3, 100.0 * p->line_rate_bps / u->line_bps, p->chunk / 1e3, left);
+		else if (p->line_rate_bps < 1e6)
+			dl_note(u, "slow line: %.1f kB/s (%.0f kB chunks); about %.0f s left",
+				p->line_rate_bps / 1e3, p->chunk / 1e3, left);
+	}
+	if (p->bad_crc >= u->said_bad + DOWNLOAD_LOSSY_NOTE_FRAMES) {
+		dl_note(u, "lossy line: %llu corrupt frames received, %llu frames sent again; the link "
+			"repairs them (slower, not wrong)", (unsigned long long)p->bad_crc,
+			(unsigned long long)p->retransmissions);
+		u->said_bad = p->bad_crc + 10 * DOWNLOAD_LOSSY_NOTE_FRAMES;
+	}
+	u->bar.total = p->total;
+	progress_update(&u->bar, p->done, p->rate_bps, true);
 	return interrupted;
 }
 
@@ -760,66 +821,225 @@ static int write_text_file(const char *path, const char *text, struct errbuf *eb
 		unlink(tmp);
 		return errbuf_set(eb, -e, "%s: %s", tmp, strerror(e));
 	}
-	fclose(f);
+	if (fclose(f) != 0) {
+		int e = errno;
+
+		unlink(tmp);
+		return errbuf_set(eb, -e, "%s: %s", tmp, strerror(e));
+	}
 	if (rename(tmp, path) != 0)
 		return errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
 	return 0;
 }
 
-static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *out,
-			const char *meta_out, bool compress, bool keep_raw)
+/* The texture formats download writes, by --out's extension. */
+static const char *const download_exts[] = { ".png", ".tif", ".tiff", ".exr", ".ppm", ".jpg", ".jpeg", NULL };
+
+/* The directory part of path ("." if none) into dir. */
+static void path_dir(const char *path, char *dir, size_t n)
+{
+	const char *slash = strrchr(path, '/');
+
+	if (!slash)
+		snprintf(dir, n, ".");
+	else if (slash == path)
+		snprintf(dir, n, "/");
+	else
+		snprintf(dir, n, "%.*s", (int)(slash - path), path);
+}
+
+/* path with its directory resolved (the file itself need not exist). */
+static void path_canon(const char *path, char *out, size_t n)
+{
+	char dir[4096], real[PATH_MAX];
+	const char *base = strrchr(path, '/');
+
+	path_dir(path, dir, sizeof(dir));
+	base = base ? base + 1 : path;
+	if (realpath(dir, real))
+		snprintf(out, n, "%s/%s", real, base);
+	else
+		snprintf(out, n, "%s", path);
+}
+
+/* An output file: a regular file (or none yet) in a writable directory. */
+static int check_output_path(const char *what, const char *path, struct errbuf *eb)
+{
+	char dir[4096];
+	struct stat st;
+
+	if (!*path)
+		return errbuf_set(eb, -EINVAL, "%s: empty file name", what);
+	if (path[strlen(path) - 1] == '/')
+		return errbuf_set(eb, -EISDIR, "%s %s: names a directory, not a file", what, path);
+	if (stat(path, &st) == 0) {
+		if (S_ISDIR(st.st_mode))
+			return errbuf_set(eb, -EISDIR, "%s %s: is a directory, not a file", what, path);
+		if (!S_ISREG(st.st_mode))
+			return errbuf_set(eb, -EINVAL, "%s %s: is a device or special file, not a regular "
+					  "file (downloads are written to files)", what, path);
+	}
+	path_dir(path, dir, sizeof(dir));
+	if (stat(dir, &st) != 0)
+		return errbuf_set(eb, -errno, "%s %s: directory %s: %s", what, path, dir, strerror(errno));
+	if (!S_ISDIR(st.st_mode))
+		return errbuf_set(eb, -ENOTDIR, "%s %s: %s is not a directory", what, path, dir);
+	if (access(dir, W_OK | X_OK) != 0)
+		return errbuf_set(eb, -errno, "%s %s: cannot write in %s: %s", what, path, dir, strerror(errno));
+	return 0;
+}
+
+/* Checks download's outputs before any byte moves: texture extension, the
+ * texture, raw and metadata files (kinds, directories), no two the same. */
+static int check_download_outputs(const char *out, const char *raw, const char *meta, struct errbuf *eb)
+{
+	char a[PATH_MAX + 256], b[PATH_MAX + 256], c[PATH_MAX + 256];
+	bool ext_ok = false;
+	struct stat so, sm;
+	int rc;
+
+	for (int i = 0; download_exts[i]; i++)
+		ext_ok |= has_ext(out, download_exts[i]);
+	if (!ext_ok)
+		return errbuf_set(eb, -EINVAL, "--out %s: unknown texture format; the extension must be one "
+				  "of .png .tif .tiff .exr .ppm .jpg .jpeg", out);
+	if ((rc = check_output_path("--out", out, eb)) < 0 ||
+	    (strcmp(raw, out) && (rc = check_output_path("raw file", raw, eb)) < 0) ||
+	    (rc = check_output_path("--meta", meta, eb)) < 0)
+		return rc;
+	path_canon(out, a, sizeof(a));
+	path_canon(meta, b, sizeof(b));
+	path_canon(raw, c, sizeof(c));
+	if (!strcmp(a, b) || !strcmp(c, b) ||
+	    (stat(out, &so) == 0 && stat(meta, &sm) == 0 && so.st_dev == sm.st_dev && so.st_ino == sm.st_ino))
+		return errbuf_set(eb, -EINVAL, "--out %s and --meta %s name the same file; give two "
+				  "different files", out, meta);
+	return 0;
+}
+
+/* Enough free space beside raw for the bytes still to come. */
+static int check_free_space(const char *raw, uint64_t total, struct errbuf *eb)
+{
+	char dir[4096], part[4200];
+	struct statvfs vfs;
+	struct stat st;
+	uint64_t have = 0, need, avail;
+
+	snprintf(part, sizeof(part), "%s%s", raw, TRANSFER_PART_SUFFIX);
+	if (stat(part, &st) == 0 && S_ISREG(st.st_mode))
+		have = (uint64_t)st.st_size < total ? (uint64_t)st.st_size : total;
+	need = total - have + DOWNLOAD_SPACE_MARGIN;
+	path_dir(raw, dir, sizeof(dir));
+	if (statvfs(dir, &vfs) != 0)
+		return errbuf_set(eb, -errno, "%s: %s", dir, strerror(errno));
+	avail = (uint64_t)vfs.f_bavail * vfs.f_frsize;
+	if (avail < need)
+		return errbuf_set(eb, -ENOSPC, "%s: %.1f MB free, the download needs %.1f MB", dir,
+				  avail / 1e6, need / 1e6);
+	return 0;
+}
+
+/* Exit code of a failed transfer_download. */
+static int download_exit(int rc, const struct transfer_result *res)
+{
+	if (res->local_error)
+		return CLI_EXIT_OUTPUT;
+	if (rc == -EBADMSG || rc == -ECANCELED)
+		return CLI_EXIT_FAIL;
+	if (rc == -ETIMEDOUT || rc == -ECONNRESET || rc == -ESHUTDOWN || rc == -ENOTCONN || rc == -EPIPE)
+		return CLI_EXIT_NO_STATION;
+	return CLI_EXIT_REFUSED;
+}
+
+/* out / meta / raw names for scan id (out and meta may be NULL: defaults). */
+static void download_names(const char *id, const char *out, const char *meta_out, char *outbuf,
+			   char *metabuf, char *raw, size_t n, const char **outp, const char **metap)
+{
+	if (!out) {
+		snprintf(outbuf, n, "%s.png", id);
+		out = outbuf;
+	}
+	if (!meta_out) {
+		size_t k = strlen(out);
+		const char *dot = strrchr(out, '.');
+
+		if (dot && !strchr(dot, '/'))
+			k = (size_t)(dot - out);
+		snprintf(metabuf, n, "%.*s.json", (int)k, out);
+		meta_out = metabuf;
+	}
+	if (has_ext(out, ".ppm"))
+		snprintf(raw, n, "%s", out);
+	else
+		snprintf(raw, n, "%s.download.ppm", out);
+	*outp = out;
+	*metap = meta_out;
+}
+
+static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *out_opt,
+			const char *meta_opt, bool compress, bool keep_raw)
 {
 	struct transfer_opts to = TRANSFER_OPTS_INIT;
-	struct transfer_result res;
+	struct transfer_result res = { 0 };
 	struct msg mreq = MSG_INIT(SCAN_META), *mrep;
 	struct errbuf eb = { "" };
 	char id[48], raw[4096], outbuf[4096], metabuf[4096];
-	struct progress bar;
+	const char *out, *meta_out;
+	struct dl_ui ui = { .o = o };
 	struct image img;
 	struct link *l;
 	int ec = 0, rc;
 
 	if (argc - optind > 1)
 		return usage_error(argv[0], "unexpected argument '%s'", argv[optind + 1]);
+	if (out_opt || meta_opt) {
+		/* named outputs are checked before the station is even asked */
+		download_names("ID", out_opt, meta_opt, outbuf, metabuf, raw, sizeof(raw), &out, &meta_out);
+		if (out_opt && check_download_outputs(out, raw, meta_out, &eb) < 0)
+			return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
+		if (!out_opt && check_output_path("--meta", meta_out, &eb) < 0)
+			return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
+	}
 	l = open_station(argv[0], o, &ec);
 	if (!l)
 		return ec;
 	signal(SIGINT, on_sigint);
 	if (optind < argc && strcmp(argv[optind], "latest") != 0) {
+		if (strlen(argv[optind]) >= sizeof(id)) {
+			link_close(l);
+			return usage_error(argv[0], "scan id '%s' is longer than 47 characters", argv[optind]);
+		}
 		snprintf(id, sizeof(id), "%s", argv[optind]);
 	} else if ((rc = latest_scan(l, id, &eb)) < 0) {
 		link_close(l);
 		return call_failed(argv[0], rc, &eb);
 	}
-	if (!out) {
-		snprintf(outbuf, sizeof(outbuf), "%s.png", id);
-		out = outbuf;
+	download_names(id, out_opt, meta_opt, outbuf, metabuf, raw, sizeof(raw), &out, &meta_out);
+	if (check_download_outputs(out, raw, meta_out, &eb) < 0) {
+		link_close(l);
+		return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
 	}
-	if (!meta_out) {
-		size_t n = strlen(out);
-		const char *dot = strrchr(out, '.');
-
-		if (dot && !strchr(dot, '/'))
-			n = (size_t)(dot - out);
-		snprintf(metabuf, sizeof(metabuf), "%.*s.json", (int)n, out);
-		meta_out = metabuf;
-	}
+	if (o->timeout_given)
+		to.stall_timeout_ms = o->connect_ms;
+	if (!o->addr.usb && (o->addr.port || getenv(STATION_PORT_ENV)))
+		ui.line_bps = to.line_bps = (o->addr.baud ? o->addr.baud : STATION_DEFAULT_BAUD) / 10;
 	mreq.u.scan_meta.scan_id = id;
-	rc = link_call(l, &mreq, MSG_SCAN_META_REPLY, &mrep, DEFAULT_CALL_MS, &eb);
+	rc = transfer_call(l, &mreq, MSG_SCAN_META_REPLY, &mrep, &to, &eb);
 	if (rc < 0) {
 		link_close(l);
 		return call_failed(argv[0], rc, &eb);
 	}
-	if (has_ext(out, ".ppm"))
-		snprintf(raw, sizeof(raw), "%s", out);
-	else
-		snprintf(raw, sizeof(raw), "%s.download.ppm", out);
+	if (check_free_space(raw, mrep->u.scan_meta_reply.texture_bytes, &eb) < 0) {
+		msg_free(mrep);
+		link_close(l);
+		return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
+	}
 	to.compress = compress;
 	to.progress = download_progress;
-	to.ctx = &bar;
-	progress_start(&bar, "download", mrep->u.scan_meta_reply.texture_bytes, o->progress);
+	to.ctx = &ui;
+	progress_start(&ui.bar, "download", mrep->u.scan_meta_reply.texture_bytes, o->progress);
 	rc = transfer_download(l, id, raw, &to, &res, &eb);
-	progress_finish(&bar);
+	progress_finish(&ui.bar);
 	link_close(l);
 	if (rc < 0) {
 		msg_free(mrep);
@@ -828,34 +1048,35 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 				argv[0]);
 		else
 			fprintf(stderr, "scanfit %s: %s\n", argv[0], eb.msg);
-		return rc == -EBADMSG ? 1 : rc == -ECANCELED ? 1 : CLI_EXIT_NO_STATION;
+		return download_exit(rc, &res);
 	}
 	rc = write_text_file(meta_out, mrep->u.scan_meta_reply.json, &eb);
 	msg_free(mrep);
-	if (rc < 0) {
-		fprintf(stderr, "scanfit %s: %s\n", argv[0], eb.msg);
-		return 1;
-	}
+	if (rc < 0)
+		return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s (the verified texture is in %s)", eb.msg, raw);
 	if (strcmp(raw, out) != 0) {
 		rc = image_read_pnm(raw, &img, &eb);
 		if (rc == 0) {
 			rc = image_save(out, &img, &eb);
 			image_free(&img);
 		}
-		if (rc < 0) {
-			fprintf(stderr, "scanfit %s: converting to %s: %s (the verified raw scan is "
-				"kept in %s)\n", argv[0], out, eb.msg, raw);
-			return 1;
-		}
+		if (rc < 0)
+			return cli_error(argv[0], CLI_EXIT_OUTPUT, "converting to %s: %s (the verified raw scan "
+					 "is kept in %s)", out, eb.msg, raw);
 		if (!keep_raw)
 			unlink(raw);
 	}
-	if (!o->quiet)
-		fprintf(stderr, "downloaded %s: %.1f MB in %.1f s (%.1f MB/s%s%s), SHA-256 %s verified\n",
-			id, res.bytes / 1e6, res.seconds, res.seconds > 0 ?
-			(res.bytes - res.resumed_from) / 1e6 / res.seconds : 0.0,
-			res.resumed_from ? ", resumed" : "", res.reconnects ? ", reconnected" : "",
-			res.sha256);
+	if (!o->quiet) {
+		char resumed[48] = "";
+
+		if (res.resumed_from)
+			snprintf(resumed, sizeof(resumed), ", resumed at %llu bytes",
+				 (unsigned long long)res.resumed_from);
+		fprintf(stderr, "downloaded %s: %.1f MB in %.1f s (%.1f MB/s%s%s), SHA-256 %s verified "
+			"on disk\n", id, res.bytes / 1e6, res.seconds, res.seconds > 0 ?
+			(res.bytes - res.resumed_from) / 1e6 / res.seconds : 0.0, resumed,
+			res.reconnects ? ", reconnected" : "", res.sha256);
+	}
 	printf("%s\n%s\n", out, meta_out);
 	return 0;
 }
