@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <termios.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "board/emu/emu_relay.h"
@@ -22,8 +23,19 @@ struct emu_relay {
 	double rate;
 	uint32_t rng;
 	pthread_mutex_t lock;
-	uint64_t to_host, to_daemon, corrupted;
+	uint64_t to_host, to_daemon, corrupted, lost;
+	double line_Bps;		/* > 0: pace each direction to this many bytes/s */
+	double free_at[2];		/* per direction: when the line can take more */
+	double down_until;		/* a dead line (bytes lost) until this time */
 };
+
+static double mono_s(void)
+{
+	struct timespec ts;
+
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
+}
 
 static uint32_t xorshift(uint32_t *s)
 {
@@ -54,14 +66,28 @@ static int pty_open(int *m, int *s, char *path, size_t len)
 
 /* Copies what from can give to `to`; bytes the other side cannot take now
  * are dropped (a serial line does not wait either). */
-static void pump(struct emu_relay *r, int from, int to, bool corrupt, uint64_t *count)
+static void pump(struct emu_relay *r, int dir, int from, int to, bool corrupt, uint64_t *count)
 {
 	uint8_t buf[4096];
-	ssize_t n = read(from, buf, sizeof(buf));
+	size_t cap = sizeof(buf);
+	double now = mono_s();
+	ssize_t n;
 
+	pthread_mutex_lock(&r->lock);
+	if (r->line_Bps > 0 && r->line_Bps * 0.005 < cap)	/* <= 5 ms of line per read */
+		cap = r->line_Bps * 0.005 < 16 ? 16 : (size_t)(r->line_Bps * 0.005);
+	pthread_mutex_unlock(&r->lock);
+	n = read(from, buf, cap);
 	if (n <= 0)
 		return;
 	pthread_mutex_lock(&r->lock);
+	if (r->line_Bps > 0)
+		r->free_at[dir] = (r->free_at[dir] > now ? r->free_at[dir] : now) + n / r->line_Bps;
+	if (now < r->down_until) {
+		r->lost += (uint64_t)n;
+		pthread_mutex_unlock(&r->lock);
+		return;
+	}
 	if (corrupt && r->rate > 0)
 		for (ssize_t i = 0; i < n; i++)
 			if (xorshift(&r->rng) < r->rate * 4294967295.0) {
@@ -89,8 +115,18 @@ static void *relay_thread(void *arg)
 	for (;;) {
 		struct pollfd p[3] = { { r->dm, POLLIN, 0 }, { r->hm, POLLIN, 0 },
 				       { r->stop_pipe[0], POLLIN, 0 } };
+		double now = mono_s(), wait = -1;
 
-		if (poll(p, 3, -1) < 0) {
+		/* A paced direction is not read while its line is busy. */
+		pthread_mutex_lock(&r->lock);
+		for (int d = 0; d < 2; d++)
+			if (r->line_Bps > 0 && r->free_at[d] > now) {
+				p[d].events = 0;
+				if (wait < 0 || r->free_at[d] - now < wait)
+					wait = r->free_at[d] - now;
+			}
+		pthread_mutex_unlock(&r->lock);
+		if (poll(p, 3, wait < 0 ? -1 : (int)(wait * 1000) + 1) < 0) {
 			if (errno == EINTR)
 				continue;
 			return NULL;
@@ -98,9 +134,9 @@ static void *relay_thread(void *arg)
 		if (p[2].revents)
 			return NULL;
 		if (p[0].revents & POLLIN)
-			pump(r, r->dm, r->hm, true, &r->to_host);
+			pump(r, 0, r->dm, r->hm, true, &r->to_host);
 		if (p[1].revents & POLLIN)
-			pump(r, r->hm, r->dm, true, &r->to_daemon);
+			pump(r, 1, r->hm, r->dm, true, &r->to_daemon);
 	}
 }
 
@@ -165,4 +201,28 @@ void emu_relay_counts(struct emu_relay *r, uint64_t *to_host, uint64_t *to_daemo
 	*to_daemon = r->to_daemon;
 	*corrupted = r->corrupted;
 	pthread_mutex_unlock(&r->lock);
+}
+
+void emu_relay_set_line_rate(struct emu_relay *r, double bytes_per_s)
+{
+	pthread_mutex_lock(&r->lock);
+	r->line_Bps = bytes_per_s;
+	pthread_mutex_unlock(&r->lock);
+}
+
+void emu_relay_cut(struct emu_relay *r, double seconds)
+{
+	pthread_mutex_lock(&r->lock);
+	r->down_until = mono_s() + seconds;
+	pthread_mutex_unlock(&r->lock);
+}
+
+uint64_t emu_relay_lost(struct emu_relay *r)
+{
+	uint64_t n;
+
+	pthread_mutex_lock(&r->lock);
+	n = r->lost;
+	pthread_mutex_unlock(&r->lock);
+	return n;
 }

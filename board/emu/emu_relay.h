@@ -1,6 +1,7 @@
 /* emu_relay.h - the daemon's serial link as two pty pairs with a relay
  * between their masters: the daemon opens one slave, the host the other;
- * the relay can corrupt bytes (a noisy cable). */
+ * the relay can corrupt bytes (a noisy cable), pace them to a baud rate and
+ * cut the line for a while. */
 #ifndef BOARD_EMU_EMU_RELAY_H
 #define BOARD_EMU_EMU_RELAY_H
 
@@ -21,5 +22,13 @@ const char *emu_relay_host_path(const struct emu_relay *r);
 /* Bytes relayed each way and bytes corrupted. */
 void emu_relay_counts(struct emu_relay *r, uint64_t *to_host, uint64_t *to_daemon,
 		      uint64_t *corrupted);
+
+/* Paces each direction to bytes_per_s (a serial line's baud / 10; 0: as
+ * fast as the ptys go). */
+void emu_relay_set_line_rate(struct emu_relay *r, double bytes_per_s);
+/* A dead line for `seconds` from now: bytes both ways are lost, no hangup. */
+void emu_relay_cut(struct emu_relay *r, double seconds);
+/* Bytes lost to cuts so far. */
+uint64_t emu_relay_lost(struct emu_relay *r);
 
 #endif

@@ -22,6 +22,7 @@
 #include "board/emu/emu_arm.h"
 #include "board/emu/emu_devices.h"
 #include "board/emu/emu_pinmap.h"
+#include "board/emu/emu_dead_station.h"
 #include "board/emu/emu_relay.h"
 #include "board/emu/emu_scene.h"
 #include "board/emu/emu_station.h"
@@ -51,6 +52,8 @@ struct station {
 	_Atomic int sig_level[EMU_SIG_COUNT];	/* logical levels */
 	bool unplugged;
 	bool jam_logged;		/* worker thread only */
+	_Atomic bool been_ready;	/* the ready LED was on once (homed) */
+	_Atomic bool link_cut;		/* --cut-after-scan done */
 };
 
 static volatile sig_atomic_t stop_requested;
@@ -139,6 +142,12 @@ static void on_line_change(void *ctx, unsigned line, int value, int64_t ts)
 		return;
 	case EMU_SIG_ENABLE:
 		rec(s, ts, "enable line=%d %s", value, logical ? "on" : "off");
+		/* the motor released after homing = the end of a scan's motion */
+		if (!logical && s->cfg->cut_after_scan_s > 0 && atomic_load(&s->been_ready) &&
+		    !atomic_exchange(&s->link_cut, true)) {
+			emu_relay_cut(s->relay, s->cfg->cut_after_scan_s);
+			rec(s, ts, "link cut for %.3f s (end of scan motion)", s->cfg->cut_after_scan_s);
+		}
 		return;
 	case EMU_SIG_HOME: {
 		struct emu_arm_stats st;
@@ -147,6 +156,8 @@ static void on_line_change(void *ctx, unsigned line, int value, int64_t ts)
 		return;
 	}
 	default:
+		if (sig == EMU_SIG_LED_READY && logical)
+			atomic_store(&s->been_ready, true);
 		rec(s, ts, "%s %s", emu_sig_name((enum emu_sig)sig), logical ? "on" : "off");
 	}
 }
@@ -420,6 +431,33 @@ static int spawn_daemon(struct station *s, const char *conf, pid_t *pid, struct 
 	return 0;
 }
 
+/* Says how the daemon ended (stderr and records); an unrequested end
+ * leaves a stand-in on the link that tells the host for a while. */
+static void report_death(struct station *s, pid_t pid, int status)
+{
+	char why[200];
+	struct errbuf eb = { "" };
+
+	if (WIFSIGNALED(status))
+		snprintf(why, sizeof(why), "station daemon stopped: pid %d killed by signal %d (%s)%s",
+			 (int)pid, WTERMSIG(status), sigabbrev_np(WTERMSIG(status)) ?
+			 sigabbrev_np(WTERMSIG(status)) : "?", WCOREDUMP(status) ? ", core dumped" : "");
+	else
+		snprintf(why, sizeof(why), "station daemon stopped: pid %d exited with status %d%s",
+			 (int)pid, WEXITSTATUS(status), stop_requested ? " (on request)" : "");
+	fprintf(stderr, "scanstation-emu: %s\n", why);
+	rec(s, emu_now_ns(), "daemon stopped pid=%d %s=%d requested=%d", (int)pid,
+	    WIFSIGNALED(status) ? "signal" : "status",
+	    WIFSIGNALED(status) ? WTERMSIG(status) : WEXITSTATUS(status), stop_requested ? 1 : 0);
+	if (stop_requested)
+		return;
+	fprintf(stderr, "scanstation-emu: telling hosts on the link for %.0f s (SIGTERM ends it)\n",
+		EMU_DEAD_STATION_S);
+	if (emu_dead_station_serve(emu_relay_daemon_path(s->relay), 921600, why, EMU_DEAD_STATION_S,
+				   &stop_requested, &eb) < 0)
+		fprintf(stderr, "scanstation-emu: stand-in link: %s\n", eb.msg);
+}
+
 static void summary(struct station *s, int status)
 {
 	struct emu_arm_stats as;
@@ -486,6 +524,8 @@ int emu_station_run(const struct emu_station_config *c, struct errbuf *eb)
 		rc = -errno;
 		goto out;
 	}
+	if (c->line_baud)
+		emu_relay_set_line_rate(s->relay, c->line_baud / 10.0);
 	if (c->daemon_config) {
 		snprintf(conf, sizeof(conf), "%s", c->daemon_config);
 	} else {
@@ -540,6 +580,7 @@ int emu_station_run(const struct emu_station_config *c, struct errbuf *eb)
 	}
 	result = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 	rec(s, emu_now_ns(), "daemon exited status=%d", result);
+	report_death(s, pid, status);
 	summary(s, result);
 	rc = result;
 out:

@@ -59,6 +59,8 @@ struct emu_station_config {
 
 	/* faults and operator */
 	double drop_rate, corrupt_rate;
+	uint32_t line_baud;		/* > 0: the link relay runs at this serial rate */
+	double cut_after_scan_s;	/* > 0: the link goes dead this long when a scan's motion ends */
 	struct emu_when unplug_at, estop_at, estop_release_at, button_at;
 	double button_every;		/* > 0: press every this many seconds */
 	uint32_t seed;

@@ -89,6 +89,10 @@ static void usage(FILE *f)
 		"Faults and operator:\n"
 		"  --drop-rate P          probability a frame is dropped (default 0)\n"
 		"  --corrupt-rate P       probability a link byte gets a flipped bit (default 0)\n"
+		"  --line-baud N          the link runs at N baud (N/10 bytes/s each way) like a\n"
+		"                         real serial line (default: as fast as the ptys go)\n"
+		"  --cut-after-scan S     the link goes dead (bytes lost, no hangup) for S seconds\n"
+		"                         when the first scan's motion ends (before it is stored)\n"
 		"  --unplug-at T          camera unplugged: every later ioctl fails with ENODEV\n"
 		"  --estop-at T           the e-stop chain opens\n"
 		"  --estop-release-at T   the e-stop chain closes again\n"
@@ -114,7 +118,7 @@ enum {
 	O_RIPPLE_PERIOD, O_STALL, O_WIDTH, O_HEIGHT, O_SLIT_X, O_SLIT_W, O_EXPOSURE, O_FPS, O_FOCAL,
 	O_PITCH, O_CAM_H, O_CAM_R, O_SUPER, O_TIME_SAMPLES, O_COLUMNS, O_YUYV, O_SUBJECT,
 	O_SUBJECT_TEX, O_PORTRAIT, O_TARGET, O_TARGET_R, O_DROP, O_CORRUPT, O_UNPLUG, O_ESTOP,
-	O_ESTOP_REL, O_BUTTON, O_BUTTON_EVERY, O_ALLOW_REMOTE, O_SEED, O_ILLUM, O_VIGNETTE,
+	O_ESTOP_REL, O_BUTTON, O_BUTTON_EVERY, O_ALLOW_REMOTE, O_LINE_BAUD, O_CUT_AFTER_SCAN, O_SEED, O_ILLUM, O_VIGNETTE,
 };
 
 static const struct option opts[] = {
@@ -166,6 +170,8 @@ static const struct option opts[] = {
 	{ "vignette", required_argument, NULL, O_VIGNETTE },
 	{ "drop-rate", required_argument, NULL, O_DROP },
 	{ "corrupt-rate", required_argument, NULL, O_CORRUPT },
+	{ "line-baud", required_argument, NULL, O_LINE_BAUD },
+	{ "cut-after-scan", required_argument, NULL, O_CUT_AFTER_SCAN },
 	{ "unplug-at", required_argument, NULL, O_UNPLUG },
 	{ "estop-at", required_argument, NULL, O_ESTOP },
 	{ "estop-release-at", required_argument, NULL, O_ESTOP_REL },
@@ -317,6 +323,13 @@ static int parse(int argc, char **argv, struct emu_station_config *c)
 		case O_TARGET_R: r = num(n, optarg, 1, 5000, &c->target_radius_mm); break;
 		case O_DROP: r = num(n, optarg, 0, 1, &c->drop_rate); break;
 		case O_CORRUPT: r = num(n, optarg, 0, 1, &c->corrupt_rate); break;
+		case O_LINE_BAUD: {
+			double baud = 0;
+			r = num(n, optarg, 300, 12000000, &baud);
+			c->line_baud = (uint32_t)baud;
+			break;
+		}
+		case O_CUT_AFTER_SCAN: r = num(n, optarg, 0, 600, &c->cut_after_scan_s); break;
 		case O_UNPLUG: r = when(n, optarg, &c->unplug_at); break;
 		case O_ESTOP: r = when(n, optarg, &c->estop_at); break;
 		case O_ESTOP_REL: r = when(n, optarg, &c->estop_release_at); break;
