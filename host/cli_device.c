@@ -30,7 +30,10 @@
 #define DEFAULT_CONNECT_MS  5000
 #define DEFAULT_CALL_MS     10000
 #define HOME_TIMEOUT_MS     180000
-#define SCAN_TIMEOUT_MS     900000
+#define SCAN_TIMEOUT_MS     900000	/* a scan must end within this (documented in --help) */
+#define SCAN_LOST_S         20		/* ... and the station must not be silent this long */
+#define SCAN_POLL_S         2.0		/* ask the station's state this often while following */
+#define SCAN_POLL_CALL_MS   3000
 #define DOWNLOAD_STALL_NOTE_S   3.0	/* say so after this long without data */
 #define DOWNLOAD_SLOW_NOTE_S    3.0	/* judge the line's speed after this long */
 #define DOWNLOAD_LOSSY_NOTE_FRAMES 20	/* say "lossy" after this many corrupt frames */
@@ -365,6 +368,9 @@ static int cmd_devices(int argc, char **argv, struct dev_opts *o, const char **p
 
 struct watch {
 	const struct dev_opts *o;
+	char prev_stored[48];	/* the station's last stored scan before this one */
+	bool seen_active;	/* the scan was seen running (event or state) */
+	bool from_state;	/* the end was learnt from STATUS, not EV_SCAN_DONE */
 	struct progress bar;
 	const char *op;		/* EV_PROGRESS op shown on the bar */
 	char scan_id[48];
@@ -373,6 +379,13 @@ struct watch {
 	int fault;
 	char fault_text[256];
 };
+
+/* A state in which a scan is under way (waiting for the button included). */
+static bool scan_state_active(unsigned state)
+{
+	return state == MSG_STATE_WAIT_CONFIRM || state == MSG_STATE_SCANNING ||
+	       state == MSG_STATE_STITCHING || state == MSG_STATE_SAVING;
+}
 
 static int watch_event(const struct msg *ev, void *ctx)
 {
@@ -388,6 +401,8 @@ static int watch_event(const struct msg *ev, void *ctx)
 		progress_update(&w->bar, ev->u.ev_progress.done, 0, false);
 		return 0;
 	}
+	if (ev->type == MSG_EV_STATE && scan_state_active(ev->u.ev_state.state))
+		w->seen_active = true;
 	if (ev->type == MSG_EV_STATE || ev->type == MSG_EV_LOG)
 		progress_finish(&w->bar);
 	if (ev->type == MSG_EV_FAULT) {
@@ -619,24 +634,68 @@ static int cmd_scans(int argc, char **argv, struct dev_opts *o)
 /* ---- scan ------------------------------------------------------------- */
 
 /* Follows a scan started at the station (by its button): the one running
- * now, else the next one. Fills w->scan_id when it is known. */
+ * now, else the next one. Notes the last stored scan (w->prev_stored) so
+ * that a new one can be told from it. */
 static int attach_scan(struct link *l, struct watch *w, struct errbuf *eb)
 {
 	struct msg req = MSG_INIT(STATUS_GET), *st;
+	bool running;
 	int rc;
 
 	rc = link_call(l, &req, MSG_STATUS, &st, DEFAULT_CALL_MS, eb);
 	if (rc < 0)
 		return rc;
-	if (st->u.status.state == MSG_STATE_SCANNING || st->u.status.state == MSG_STATE_STITCHING ||
-	    st->u.status.state == MSG_STATE_SAVING || st->u.status.state == MSG_STATE_WAIT_CONFIRM)
-		snprintf(w->scan_id, sizeof(w->scan_id), "%s", st->u.status.scan_id);
+	running = scan_state_active(st->u.status.state);
+	w->seen_active = running;
+	snprintf(w->prev_stored, sizeof(w->prev_stored), "%s", st->u.status.scan_id);
 	if (!w->o->quiet)
-		fprintf(stderr, w->scan_id[0] ? "following scan %s\n" :
-			"waiting for a scan to be started at the station (its scan button)%s\n",
-			w->scan_id);
+		fprintf(stderr, running ? "following the scan running at the station (%s)\n" :
+			"waiting for a scan to be started at the station (its scan button)\n",
+			st->u.status.state_name);
 	msg_free(st);
 	return 0;
+}
+
+/* Asks the station where the scan is (after a reconnect, and every
+ * SCAN_POLL_S in case an event was lost): a new stored scan (confirmed by
+ * SCAN_META of its id), a fault, or still running. */
+static void scan_poll_state(struct link *l, struct watch *w)
+{
+	struct msg req = MSG_INIT(STATUS_GET), *st;
+	struct errbuf eb = { "" };
+
+	if (link_call(l, &req, MSG_STATUS, &st, SCAN_POLL_CALL_MS, &eb) < 0)
+		return;	/* the loop notices a lost link */
+	if (scan_state_active(st->u.status.state)) {
+		w->seen_active = true;
+	} else if (st->u.status.fault || st->u.status.state == MSG_STATE_FAULT ||
+		   st->u.status.state == MSG_STATE_ESTOP) {
+		if (w->seen_active || st->u.status.state == MSG_STATE_FAULT) {
+			w->fault = st->u.status.fault ? st->u.status.fault : 1;
+			snprintf(w->fault_text, sizeof(w->fault_text), "%s", st->u.status.fault_text[0] ?
+				 st->u.status.fault_text : st->u.status.state_name);
+		}
+	} else if (st->u.status.scan_id[0] && strcmp(st->u.status.scan_id, w->prev_stored) != 0) {
+		struct msg mreq = MSG_INIT(SCAN_META), *mrep;
+
+		mreq.u.scan_meta.scan_id = st->u.status.scan_id;
+		if (link_call(l, &mreq, MSG_SCAN_META_REPLY, &mrep, SCAN_POLL_CALL_MS, &eb) == 0) {
+			w->done_ok = 1;
+			w->from_state = true;
+			snprintf(w->scan_id, sizeof(w->scan_id), "%s", st->u.status.scan_id);
+			msg_free(mrep);
+		} else if (w->seen_active) {
+			w->done_ok = -1;
+			snprintf(w->scan_id, sizeof(w->scan_id), "%s", st->u.status.scan_id);
+			snprintf(w->done_text, sizeof(w->done_text), "the station ended it but does not "
+				 "have it: %s", eb.msg);
+		}
+	} else if (w->seen_active) {
+		w->done_ok = -1;
+		snprintf(w->done_text, sizeof(w->done_text), "the scan ended without being stored "
+			 "(the station is %s)", st->u.status.state_name);
+	}
+	msg_free(st);
 }
 
 static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long columns,
@@ -645,7 +704,8 @@ static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long c
 	struct msg req = MSG_INIT(SCAN_START), *rep, *ev;
 	struct watch w = { .o = o, .op = "*" };
 	struct errbuf eb = { "" };
-	double deadline;
+	double deadline, next_poll, lost_since = 0;
+	uint64_t sess;
 	struct link *l;
 	int ec = 0, rc;
 
@@ -665,6 +725,17 @@ static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long c
 			return call_failed(argv[0], rc, &eb);
 		}
 		goto follow;
+	}
+	{
+		struct msg sreq = MSG_INIT(STATUS_GET), *st;
+
+		rc = link_call(l, &sreq, MSG_STATUS, &st, DEFAULT_CALL_MS, &eb);
+		if (rc < 0) {
+			link_close(l);
+			return call_failed(argv[0], rc, &eb);
+		}
+		snprintf(w.prev_stored, sizeof(w.prev_stored), "%s", st->u.status.scan_id);
+		msg_free(st);
 	}
 	rc = call_watching(l, &req, MSG_SCAN_ACCEPTED, &rep, DEFAULT_CALL_MS, watch_event, &w, &eb);
 	if (rc < 0) {
@@ -692,7 +763,11 @@ static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long c
 	}
 follow:
 	deadline = progress_now() + SCAN_TIMEOUT_MS / 1000.0;
+	next_poll = progress_now() + SCAN_POLL_S;
+	sess = link_session_count(l);
 	while (!w.done_ok && !w.fault && !interrupted && progress_now() < deadline) {
+		double now;
+
 		if (link_recv(l, &ev, 200) == 0) {
 			if (ev->type == MSG_EV_CONFIRM && (ev->u.ev_confirm.confirm == MSG_CONFIRM_TIMEOUT ||
 							   ev->u.ev_confirm.confirm == MSG_CONFIRM_DECLINED)) {
@@ -706,6 +781,39 @@ follow:
 			}
 			watch_event(ev, &w);
 			msg_free(ev);
+			continue;
+		}
+		now = progress_now();
+		if (link_get_state(l) != LINK_UP) {
+			if (!lost_since) {
+				lost_since = now;
+				progress_finish(&w.bar);
+				if (!o->quiet)
+					fprintf(stderr, "scanfit %s: lost the station; waiting up to %d s for it "
+						"to come back\n", argv[0], SCAN_LOST_S);
+			}
+			if (now - lost_since >= SCAN_LOST_S) {
+				struct errbuf why = { "" };
+
+				link_last_error(l, &why);
+				progress_finish(&w.bar);
+				fprintf(stderr, "scanfit %s: gave up: no answer from the station for %d s "
+					"during the scan (%s; the station daemon stopped, the station is off or "
+					"the line is cut); 'scanfit scans' shows whether it was stored\n",
+					argv[0], SCAN_LOST_S, why.msg[0] ? why.msg : "no session");
+				link_close(l);
+				return CLI_EXIT_NO_STATION;
+			}
+			continue;
+		}
+		if (lost_since || link_session_count(l) != sess || now >= next_poll) {
+			if (lost_since && !o->quiet)
+				fprintf(stderr, "scanfit %s: the station is back; asking it where the scan "
+					"is\n", argv[0]);
+			lost_since = 0;
+			sess = link_session_count(l);
+			scan_poll_state(l, &w);
+			next_poll = progress_now() + SCAN_POLL_S;
 		}
 	}
 	progress_finish(&w.bar);
@@ -727,10 +835,13 @@ follow:
 		return CLI_EXIT_REFUSED;
 	}
 	if (!w.done_ok) {
-		fprintf(stderr, "scanfit %s: scan did not finish within %d s\n", argv[0],
+		fprintf(stderr, "scanfit %s: gave up: the scan did not finish within %d s\n", argv[0],
 			SCAN_TIMEOUT_MS / 1000);
 		return 1;
 	}
+	if (!o->quiet)
+		fprintf(stderr, "scan stored as %s%s\n", w.scan_id, w.from_state ?
+			" (learnt from the station's state: its end event was missed)" : "");
 	printf("%s\n", w.scan_id);
 	return 0;
 }

@@ -67,7 +67,7 @@ int emu_dead_station_serve(const char *tty, uint32_t baud, const char *why, doub
 			struct msg ev = MSG_INIT(EV_FAULT);
 
 			ev.u.ev_fault.fault = 1;
-			ev.u.ev_fault.latched = 1;
+			ev.u.ev_fault.latched = 0;	/* no reset helps: the daemon must be started again */
 			ev.u.ev_fault.text = why;
 			if (link_send(l, &ev, NULL) == 0)
 				told = sess;

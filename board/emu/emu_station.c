@@ -439,7 +439,7 @@ static void report_death(struct station *s, pid_t pid, int status)
 	struct errbuf eb = { "" };
 
 	if (WIFSIGNALED(status))
-		snprintf(why, sizeof(why), "station daemon stopped: pid %d killed by signal %d (%s)%s",
+		snprintf(why, sizeof(why), "station daemon stopped: pid %d killed by signal %d (SIG%s)%s",
 			 (int)pid, WTERMSIG(status), sigabbrev_np(WTERMSIG(status)) ?
 			 sigabbrev_np(WTERMSIG(status)) : "?", WCOREDUMP(status) ? ", core dumped" : "");
 	else
