@@ -72,8 +72,11 @@ struct transport *transport_fd_new(int rfd, int wfd, const char *name);
 /* A raw tty (termios raw mode, 8N1, no flow control, CLOCAL|CREAD) at
  * `baud` bits per second: standard rates through cfsetspeed, others through
  * TCSETS2/BOTHER (tty_baud.c). reopen opens the same path again (it may be
- * a symlink that now points to another device). Returns NULL + errno, eb
- * says what failed (path, rate). */
+ * a symlink that now points to another device). The line is held
+ * exclusively: a POSIX write lock on the tty for as long as it is open
+ * (errno EBUSY, eb "PATH: port in use by PID N" for a second opener) and
+ * TIOCEXCL (cleared again on close). Returns NULL + errno, eb says what
+ * failed (path, rate, in use). */
 struct transport *transport_tty_open(const char *path, uint32_t baud, struct errbuf *eb);
 
 /* Sets a raw termios on fd at baud (used by transport_tty_open; exposed for

@@ -1,7 +1,10 @@
 /* transport_tty.c - a transport over a raw tty (serial port, USB ACM, pty
- * slave): termios raw mode, standard or custom baud rates, reopen by path. */
+ * slave): termios raw mode, standard or custom baud rates, reopen by path,
+ * exclusive use (lock + TIOCEXCL: a second program gets "port in use by PID N"). */
 #include <errno.h>
+#include <stdbool.h>
 #include <fcntl.h>
+#include <sys/ioctl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -14,6 +17,7 @@
 struct tty_priv {
 	int fd;
 	uint32_t baud;
+	bool exclusive;		/* lock + TIOCEXCL (the host's end) */
 	char path[256];
 };
 
@@ -63,23 +67,64 @@ int transport_tty_configure(int fd, uint32_t baud, struct errbuf *eb)
 	return 0;
 }
 
+/* One program per line: a POSIX write lock on the tty (its holder's PID
+ * is what a second client is told) and TIOCEXCL (other opens fail with
+ * EBUSY, for programs that do not lock). */
+static int tty_claim(int fd, const char *path, struct errbuf *eb)
+{
+	struct flock fl = { .l_type = F_WRLCK, .l_whence = SEEK_SET };
+
+	if (fcntl(fd, F_SETLK, &fl) < 0) {
+		int e = errno;
+		struct flock q = { .l_type = F_WRLCK, .l_whence = SEEK_SET };
+
+		if (e != EACCES && e != EAGAIN)
+			return errbuf_set(eb, -e, "%s: cannot lock: %s", path, strerror(e));
+		if (fcntl(fd, F_GETLK, &q) == 0 && q.l_type != F_UNLCK && q.l_pid > 0)
+			return errbuf_set(eb, -EBUSY, "%s: port in use by PID %ld", path, (long)q.l_pid);
+		return errbuf_set(eb, -EBUSY, "%s: port in use by another program", path);
+	}
+	/* best effort: some ttys (and wrappers such as umockdev's) refuse it;
+	 * the lock still keeps well-behaved clients apart */
+	(void)ioctl(fd, TIOCEXCL);
+	return 0;
+}
+
+/* Gives the line back: exclusive mode off (it would outlive us on a pty
+ * whose other end stays open), then close (drops the lock). */
+static void tty_release(int fd)
+{
+	ioctl(fd, TIOCNXCL);
+	close(fd);
+}
+
 static int tty_do_open(struct tty_priv *p, struct errbuf *eb)
 {
 	int fd = open(p->path, O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
 	int rc;
 
+	if (fd < 0 && errno == EBUSY)
+		return errbuf_set(eb, -EBUSY, "%s: port in use by another program (opened exclusively)",
+				  p->path);
 	if (fd < 0)
 		return errbuf_set(eb, -errno, "%s: %s", p->path, strerror(errno));
 	if (!isatty(fd)) {
 		close(fd);
 		return errbuf_set(eb, -ENOTTY, "%s: not a tty", p->path);
 	}
+	if (p->exclusive && (rc = tty_claim(fd, p->path, eb)) < 0) {
+		close(fd);
+		return rc;
+	}
 	rc = transport_tty_configure(fd, p->baud, eb);
 	if (rc < 0) {
 		char why[sizeof(((struct errbuf *)0)->msg)];
 		snprintf(why, sizeof(why), "%s", eb ? eb->msg : "");
 		errbuf_set(eb, rc, "%s: %.400s", p->path, why);
-		close(fd);
+		if (p->exclusive)
+			tty_release(fd);
+		else
+			close(fd);
 		return rc;
 	}
 	p->fd = fd;
@@ -113,7 +158,7 @@ static int tty_reopen(struct transport *t, struct errbuf *eb)
 	struct tty_priv *p = t->priv;
 
 	if (p->fd >= 0)
-		close(p->fd);
+		p->exclusive ? tty_release(p->fd) : (void)close(p->fd);
 	p->fd = -1;
 	return tty_do_open(p, eb);
 }
@@ -123,7 +168,7 @@ static void tty_close(struct transport *t)
 	struct tty_priv *p = t->priv;
 
 	if (p->fd >= 0)
-		close(p->fd);
+		p->exclusive ? tty_release(p->fd) : (void)close(p->fd);
 	free(p);
 	free(t);
 }
@@ -144,6 +189,7 @@ struct transport *transport_tty_open(const char *path, uint32_t baud, struct err
 	}
 	snprintf(p->path, sizeof(p->path), "%s", path);
 	p->baud = baud;
+	p->exclusive = true;
 	p->fd = -1;
 	rc = tty_do_open(p, eb);
 	if (rc < 0)

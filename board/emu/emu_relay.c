@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/ioctl.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -108,25 +109,46 @@ static void pump(struct emu_relay *r, int dir, int from, int to, bool corrupt, u
 	}
 }
 
+/* A pty's exclusive mode (TIOCEXCL) ends at the last close, which never
+ * comes while the relay holds the slave: once nobody holds the end's lock
+ * (its program died without TIOCNXCL), clear it as that close would. */
+static void release_unlocked(int slave)
+{
+	struct flock q = { .l_type = F_WRLCK, .l_whence = SEEK_SET };
+	int excl = 0;
+
+	if (ioctl(slave, TIOCGEXCL, &excl) == 0 && excl && fcntl(slave, F_GETLK, &q) == 0 &&
+	    q.l_type == F_UNLCK)
+		ioctl(slave, TIOCNXCL);
+}
+
 static void *relay_thread(void *arg)
 {
 	struct emu_relay *r = arg;
+	double next_excl = 0;
 
 	for (;;) {
 		struct pollfd p[3] = { { r->dm, POLLIN, 0 }, { r->hm, POLLIN, 0 },
 				       { r->stop_pipe[0], POLLIN, 0 } };
 		double now = mono_s(), wait = -1;
 
+		if (now >= next_excl) {
+			release_unlocked(r->ds);
+			release_unlocked(r->hs);
+			next_excl = now + 0.2;
+		}
+		wait = 0.2;
+
 		/* A paced direction is not read while its line is busy. */
 		pthread_mutex_lock(&r->lock);
 		for (int d = 0; d < 2; d++)
 			if (r->line_Bps > 0 && r->free_at[d] > now) {
 				p[d].events = 0;
-				if (wait < 0 || r->free_at[d] - now < wait)
+				if (r->free_at[d] - now < wait)
 					wait = r->free_at[d] - now;
 			}
 		pthread_mutex_unlock(&r->lock);
-		if (poll(p, 3, wait < 0 ? -1 : (int)(wait * 1000) + 1) < 0) {
+		if (poll(p, 3, (int)(wait * 1000) + 1) < 0) {
 			if (errno == EINTR)
 				continue;
 			return NULL;
