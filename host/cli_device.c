@@ -887,7 +887,7 @@ static int download_progress(const struct transfer_progress *p, void *ctx)
 		u->in_stall = false;
 		dl_note(u, "data flowing again (%s)", p->why ? p->why : "recovered");
 	}
-	if (!u->said_slow && p->elapsed_s >= DOWNLOAD_SLOW_NOTE_S && p->line_rate_bps > 0 && left > 5) {
+	if (!u->said_slow && p->elapsed_s >= DOWNLOAD_SLOW_NOTE_S && p->line_rate_bps > 0 && left > 1) {
 		u->said_slow = true;
 		if (u->line_bps && p->line_rate_bps < 2.0 * u->line_bps)
 			dl_note(u, "slow line: %.1f kB/s on a %u baud serial line (%.1f kB/s raw, %.0f%%); "
@@ -1009,13 +1009,14 @@ static int check_download_outputs(const char *out, const char *raw, const char *
 	struct stat so, sm;
 	int rc;
 
+	if ((rc = check_output_path("--out", out, eb)) < 0)
+		return rc;
 	for (int i = 0; download_exts[i]; i++)
 		ext_ok |= has_ext(out, download_exts[i]);
 	if (!ext_ok)
 		return errbuf_set(eb, -EINVAL, "--out %s: unknown texture format; the extension must be one "
 				  "of .png .tif .tiff .exr .ppm .jpg .jpeg", out);
-	if ((rc = check_output_path("--out", out, eb)) < 0 ||
-	    (strcmp(raw, out) && (rc = check_output_path("raw file", raw, eb)) < 0) ||
+	if ((strcmp(raw, out) && (rc = check_output_path("raw file", raw, eb)) < 0) ||
 	    (rc = check_output_path("--meta", meta, eb)) < 0)
 		return rc;
 	path_canon(out, a, sizeof(a));
