@@ -1,9 +1,10 @@
-/* bench_download.c - scan download speed (link + transfer layers) over emulated USB and over a pty, beside raw bytes over the same paths in the same run. */
+/* bench_download.c - scan download speed (link + transfer layers) over emulated USB and over a pty, beside raw bytes over the same paths in the same run; and a scan-sized download over a paced 921600-baud line, clean and lossy, as a fraction of the line's raw rate. */
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
 #include <pthread.h>
 #include <pty.h>
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -23,6 +24,85 @@
 #define BENCH_BYTES   (100u * 1000 * 1000)
 #define BENCH_BAUD    4000000u	/* pty: accepted, not enforced; sets the link's frame cap */
 #define BENCH_RUNS    3		/* each figure: best of this many (the machine is shared) */
+#define SERIAL_BAUD   921600u	/* the station's default line, paced by the relay */
+#define SERIAL_BYTES  1572880u	/* a 2048 x 256 RGB scan */
+#define SERIAL_LOSS   1e-3	/* lossy line: probability a byte is lost */
+
+/* One download over a relay paced to SERIAL_BAUD (raw: baud / 10 bytes/s
+ * each way), uncompressed, with byte loss `loss`. */
+struct serial_fig {
+	int ok;
+	double seconds, goodput_frac;
+	uint64_t wire_bytes, retransmissions, dropped;
+	uint32_t reconnects;
+};
+
+static double now_s(void);
+
+static void bench_serial(const char *dir, const char *src, const char *dst, double loss,
+			 struct serial_fig *f)
+{
+	struct relay_opts ro = { .rate_bps = SERIAL_BAUD / 10.0, .drop_rate = loss, .seed = 11 };
+	struct link_config hc = LINK_CONFIG_INIT(LINK_ROLE_HOST), sc = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	struct transfer_opts o = TRANSFER_OPTS_INIT;
+	struct transfer_result r;
+	struct errbuf eb = { "" };
+	struct relay_stats rs;
+	struct link_stats hs, ss;
+	struct tstation ts;
+	struct relay *rel = relay_new(dir, &ro, &eb);
+	struct link *sl = NULL, *hl = NULL;
+	double t0;
+
+	memset(f, 0, sizeof(*f));
+	if (rel) {
+		sl = link_open(transport_tty_open(relay_path(rel, 0), SERIAL_BAUD, &eb), &sc, &eb);
+		hl = link_open(transport_tty_open(relay_path(rel, 1), SERIAL_BAUD, &eb), &hc, &eb);
+	}
+	if (!sl || !hl || tstation_start(&ts, sl, "scan-1", src) < 0) {
+		fprintf(stderr, "bench serial: setup failed: %s\n", eb.msg);
+		goto out;
+	}
+	o.compress = false;
+	o.line_bps = SERIAL_BAUD / 10;
+	t0 = now_s();
+	if (link_wait_connected(hl, 10000, &eb) == 0 &&
+	    transfer_download(hl, "scan-1", dst, &o, &r, &eb) == 0 && !strcmp(r.sha256, ts.sha)) {
+		f->ok = 1;
+		f->seconds = now_s() - t0;
+		f->goodput_frac = SERIAL_BYTES / f->seconds / (SERIAL_BAUD / 10.0);
+		f->reconnects = r.reconnects;
+	} else {
+		fprintf(stderr, "bench serial (loss %g): download failed: %s\n", loss, eb.msg);
+	}
+	link_get_stats(hl, &hs);
+	link_get_stats(sl, &ss);
+	relay_get_stats(rel, &rs);
+	f->wire_bytes = rs.bytes[0] + rs.bytes[1];
+	f->retransmissions = ss.retransmissions;
+	f->dropped = rs.dropped;
+	(void)hs;
+	tstation_stop(&ts);
+out:
+	unlink(dst);
+	link_close(hl);
+	link_close(sl);
+	relay_free(rel);
+}
+
+static void put_serial(FILE *o, const char *name, const struct serial_fig *f, double loss, int last)
+{
+	fprintf(o, "    \"%s\": { \"ok\": %s, \"baud\": %u, \"byte_loss\": %g, \"bytes\": %u, "
+		"\"seconds\": %.3f, \"goodput_fraction_of_raw\": %.3f, \"line_bytes_both_ways\": %llu, "
+		"\"bytes_lost\": %llu, \"retransmissions\": %llu, \"reconnects\": %u }%s\n", name,
+		f->ok ? "true" : "false", SERIAL_BAUD, loss, SERIAL_BYTES, f->seconds, f->goodput_frac,
+		(unsigned long long)f->wire_bytes, (unsigned long long)f->dropped,
+		(unsigned long long)f->retransmissions, f->reconnects, last ? "" : ",");
+	printf("%-22s %s %7.3f s  goodput %.1f%% of the %u-baud line's raw %.1f kB/s  (%llu bytes lost, "
+	       "%llu retransmissions)\n", name, f->ok ? "ok  " : "FAIL", f->seconds, 100 * f->goodput_frac,
+	       SERIAL_BAUD, SERIAL_BAUD / 10e3, (unsigned long long)f->dropped,
+	       (unsigned long long)f->retransmissions);
+}
 
 struct figure {
 	double seconds;
@@ -209,6 +289,8 @@ int main(int argc, char **argv)
 {
 	char dir[64] = "/tmp/bench_download_XXXXXX", src[128], dst[128], cmd[160];
 	struct series usb_link = { 0 }, usb_raw = { 0 }, pty_link = { 0 }, pty_raw = { 0 };
+	struct serial_fig ser_clean, ser_lossy;
+	char ssrc[128];
 	struct figure fig;
 	struct errbuf eb = { "" };
 	uint8_t *pattern = malloc(1 << 20);
@@ -216,8 +298,10 @@ int main(int argc, char **argv)
 	struct usb_emu *emu;
 	FILE *o;
 
-	if (argc != 2 || !pattern) {
-		fprintf(stderr, "usage: bench_download OUT.json\n");
+	bool serial_only = argc == 3 && !strcmp(argv[2], "--serial-only");
+
+	if ((argc != 2 && !serial_only) || !pattern) {
+		fprintf(stderr, "usage: bench_download OUT.json [--serial-only]\n");
 		return 2;
 	}
 	log_set_level(LOG_LVL_WARN);
@@ -227,8 +311,10 @@ int main(int argc, char **argv)
 		return 1;
 	snprintf(src, sizeof(src), "%s/scan.ppm", dir);
 	snprintf(dst, sizeof(dst), "%s/got.ppm", dir);
-	if (tfile_make(src, BENCH_BYTES, 42, false) < 0)
+	if (!serial_only && tfile_make(src, BENCH_BYTES, 42, false) < 0)
 		return 1;
+	if (serial_only)
+		goto serial;
 
 	/* emulated USB: libusb host transport <-> umockdev usbfs <-> pipe <-> station link */
 	tb = umockdev_testbed_new();
@@ -270,6 +356,14 @@ int main(int argc, char **argv)
 		series_add(&pty_raw, &fig);
 	}
 
+serial:
+	/* a scan-sized download on the station's default serial line */
+	snprintf(ssrc, sizeof(ssrc), "%s/serial.ppm", dir);
+	if (tfile_make(ssrc, SERIAL_BYTES, 43, false) < 0)
+		return 1;
+	bench_serial(dir, ssrc, dst, 0, &ser_clean);
+	bench_serial(dir, ssrc, dst, SERIAL_LOSS, &ser_lossy);
+
 	o = fopen(argv[1], "w");
 	if (!o)
 		return 1;
@@ -277,15 +371,22 @@ int main(int argc, char **argv)
 	fprintf(o, "  \"note\": \"link+transfer: transfer_download of an incompressible scan, SHA-256 verified; "
 		   "raw: plain bytes over the same path in the same run\",\n");
 	fprintf(o, "  \"runs\": %d,\n  \"sha256\": \"%s\",\n  \"results\": {\n", BENCH_RUNS, usb_link.best.sha);
-	put_fig(o, "usb_link_transfer", &usb_link, 0);
-	put_fig(o, "usb_raw_bulk", &usb_raw, 0);
-	put_fig(o, "pty_link_transfer", &pty_link, 0);
-	put_fig(o, "pty_raw", &pty_raw, 1);
+	if (!serial_only) {
+		put_fig(o, "usb_link_transfer", &usb_link, 0);
+		put_fig(o, "usb_raw_bulk", &usb_raw, 0);
+		put_fig(o, "pty_link_transfer", &pty_link, 0);
+		put_fig(o, "pty_raw", &pty_raw, 0);
+	}
+	put_serial(o, "serial_921600_raw", &ser_clean, 0, 0);
+	put_serial(o, "serial_921600_lossy", &ser_lossy, SERIAL_LOSS, 1);
 	fprintf(o, "  }\n}\n");
 	fclose(o);
 	snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
 	if (system(cmd) != 0)
 		return 1;
 	free(pattern);
-	return usb_link.failed || usb_raw.failed || pty_link.failed || pty_raw.failed ? 1 : 0;
+	if (serial_only)
+		return !ser_clean.ok || !ser_lossy.ok;
+	return usb_link.failed || usb_raw.failed || pty_link.failed || pty_raw.failed || !ser_clean.ok ||
+	       !ser_lossy.ok ? 1 : 0;
 }

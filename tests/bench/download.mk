@@ -1,6 +1,8 @@
 # tests/bench/download.mk - bench-download: a 100 MB scan download (link +
 # transfer layers) over the emulated USB path (libusb <-> umockdev) and over a
-# pty, beside raw bytes over the same paths in the same run; writes
+# pty, beside raw bytes over the same paths in the same run, and a 1.5 MB
+# scan over a relay paced to 921600 baud, clean and with 1e-3 byte loss
+# (goodput as a fraction of the line's raw rate); writes
 # $(BUILDDIR)/bench/download.json.
 
 BENCHES += download
@@ -15,7 +17,7 @@ $(BENCH_DOWNLOAD): $(call obj,tests/bench/bench_download.c) $(TEST_HELPER_OBJS) 
 		-Wl,--start-group $(filter %.a,$^) -Wl,--end-group $(ALL_LDLIBS)
 
 .PHONY: bench-download
-## bench-download: 100 MB download over emulated USB and a pty vs raw bytes -> $(BUILDDIR)/bench/download.json
+## bench-download: 100 MB download over emulated USB and a pty vs raw bytes, 1.5 MB over a 921600-baud line clean and lossy -> $(BUILDDIR)/bench/download.json
 bench-download: $(BENCH_DOWNLOAD)
 	@mkdir -p $(BUILDDIR)/bench
 	$(Q)$(BENCH_DOWNLOAD) $(BUILDDIR)/bench/download.json

@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <termios.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "common/transfer.h"
@@ -105,6 +106,26 @@ static int wait_fd(int fd, short ev, struct relay *r)
 	return -1;
 }
 
+static double mono_s(void)
+{
+	struct timespec ts;
+
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
+}
+
+/* A paced line: waits until n more bytes would have left at rate bytes/s. */
+static void pace(double *free_at, size_t n, double rate)
+{
+	double now = mono_s();
+
+	if (*free_at < now)
+		*free_at = now;
+	*free_at += n / rate;
+	if (*free_at - now > 0.0005)
+		usleep((useconds_t)((*free_at - now) * 1e6));
+}
+
 static void *relay_dir(void *arg)
 {
 	struct dir_arg *a = arg;
@@ -114,6 +135,8 @@ static void *relay_dir(void *arg)
 	uint64_t *rng = &r->rng[a->dir];
 	uint64_t to_corrupt, to_drop, to_dup;
 	struct relay_opts o;
+	double free_at = 0;
+	size_t cap = RELAY_CHUNK;
 
 	pthread_mutex_lock(&r->mu);
 	o = r->o;
@@ -121,6 +144,8 @@ static void *relay_dir(void *arg)
 	to_corrupt = gap(rng, o.corrupt_rate);
 	to_drop = gap(rng, o.drop_rate);
 	to_dup = gap(rng, o.dup_rate);
+	if (o.rate_bps > 0 && o.rate_bps * 0.005 < cap)	/* <= 5 ms of line per read */
+		cap = o.rate_bps * 0.005 < 16 ? 16 : (size_t)(o.rate_bps * 0.005);
 	while (!r->stop && in && out) {
 		ssize_t n;
 
@@ -128,7 +153,7 @@ static void *relay_dir(void *arg)
 			usleep(1000);
 			continue;
 		}
-		n = read(src, in, RELAY_CHUNK);
+		n = read(src, in, cap);
 		size_t m = 0, w = 0;
 		uint64_t nc = 0, nd = 0, nu = 0;
 
@@ -158,6 +183,8 @@ static void *relay_dir(void *arg)
 				nu++;
 			}
 		}
+		if (o.rate_bps > 0)
+			pace(&free_at, (size_t)n, o.rate_bps);
 		if (o.delay_rate > 0 && rnd01(rng) < o.delay_rate) {
 			usleep((useconds_t)o.delay_us);
 			pthread_mutex_lock(&r->mu);

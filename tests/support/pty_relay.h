@@ -18,6 +18,7 @@ struct relay_opts {
 	double dup_rate;	/* probability per byte of sending it twice */
 	double delay_rate;	/* probability per read chunk of a pause */
 	int delay_us;		/* length of such a pause */
+	double rate_bps;	/* > 0: each direction paced to this many bytes/s (a serial line) */
 	uint64_t seed;
 };
 
