@@ -1288,14 +1288,23 @@ void cli_device_usage(FILE *f)
 		"  scan [--range 360|180] [--columns N] [--no-wait]\n"
 		"                             start a scan and follow it with a progress bar;\n"
 		"                             if the station requires it, waits for the\n"
-		"                             operator's button press (says so); prints the id\n"
+		"                             operator's button press (says so); prints the id.\n"
+		"                             Follows the station's state too: after a lost\n"
+		"                             event or a reconnect it asks the station and says\n"
+		"                             'scan stored as ID' or the fault; gives up after\n"
+		"                             %d s without an answer, or %d s in all\n"
 		"  scan --attach              follow the scan running at the station, or the\n"
 		"                             next one its operator starts, to its end\n"
 		"  download [ID|latest] [--out FILE] [--meta FILE] [--no-compress] [--keep-raw]\n"
 		"                             download a scan (resumable: run it again after an\n"
 		"                             interruption), verify its SHA-256, write the texture\n"
-		"                             as PNG, TIFF, EXR or PPM by FILE's extension\n"
-		"                             (default ID.png) and the metadata JSON beside it\n"
+		"                             as PNG, TIFF, EXR, JPEG or PPM by FILE's extension\n"
+		"                             (default ID.png) and the metadata JSON beside it.\n"
+		"                             The SHA-256 is checked on the file on disk before\n"
+		"                             it is renamed into place; FILE.part is locked, so a\n"
+		"                             second download to FILE is refused (naming its\n"
+		"                             PID); outputs are checked first (exit 8). Chunks\n"
+		"                             follow the line's rate; says when it is slow\n"
 		"  abort                      abort the running scan\n"
 		"  reset                      clear a latched fault (after fixing its cause)\n"
 		"  calibrate [all|motor|camera|KIND] [--params JSON]\n"
@@ -1309,12 +1318,17 @@ void cli_device_usage(FILE *f)
 		"  -u, --usb[=VID:PID] the station on USB (default %04x:%04x; with neither\n"
 		"                      option: the only station found on USB)\n"
 		"      --baud RATE     serial rate (default %d)\n"
-		"  -t, --timeout S     seconds to wait for the station to answer (default %d)\n"
+		"  -t, --timeout S     seconds to wait for the station to answer (default %d);\n"
+		"                      download: also how long without any data before the\n"
+		"                      chunks are asked again (default %d)\n"
+
 		"  -q, --quiet         no events or progress on stderr\n"
 		"      --progress, --no-progress   force the progress bar on or off (default:\n"
-		"                      shown when stderr is a terminal)\n",
-		STATION_PORT_ENV, STATION_USB_VID, STATION_USB_PID, STATION_DEFAULT_BAUD,
-		DEFAULT_CONNECT_MS / 1000);
+		"                      shown when stderr is a terminal)\n"
+		"  A serial port is used by one program at a time: another gets 'port in use\n"
+		"  by PID N'.\n",
+		SCAN_LOST_S, SCAN_TIMEOUT_MS / 1000, STATION_PORT_ENV, STATION_USB_VID, STATION_USB_PID,
+		STATION_DEFAULT_BAUD, DEFAULT_CONNECT_MS / 1000, TRANSFER_STALL_MS / 1000);
 }
 
 int cli_device_main(int argc, char **argv)
