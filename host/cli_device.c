@@ -1117,10 +1117,6 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 		return ec;
 	signal(SIGINT, on_sigint);
 	if (optind < argc && strcmp(argv[optind], "latest") != 0) {
-		if (strlen(argv[optind]) >= sizeof(id)) {
-			link_close(l);
-			return usage_error(argv[0], "scan id '%s' is longer than 47 characters", argv[optind]);
-		}
 		snprintf(id, sizeof(id), "%s", argv[optind]);
 	} else if ((rc = latest_scan(l, id, &eb)) < 0) {
 		link_close(l);

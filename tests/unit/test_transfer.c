@@ -1,6 +1,7 @@
 /* test_transfer.c - chunked download over a socketpair: raw and zstd,
  * SHA-256 verification, cancel and resume from the sidecar, hash mismatch,
- * unknown scan, the chunk server's bounds. */
+ * unknown scan, the chunk server's bounds; over a paced pty relay, a slow
+ * line where one 1 MiB chunk takes longer than the stall timeout. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -178,12 +179,84 @@ static void test_hash_mismatch_and_errors(void **state)
 	printf("checked: short read at the end (10 bytes) and empty read past it\n");
 }
 
+struct slow_watch {
+	double max_chunk_s;	/* largest chunk / measured line rate */
+	double max_stalled_s;
+	uint32_t max_chunk;
+};
+
+static int slow_progress(const struct transfer_progress *p, void *ctx)
+{
+	struct slow_watch *w = ctx;
+
+	if (p->line_rate_bps > 0 && p->chunk / p->line_rate_bps > w->max_chunk_s)
+		w->max_chunk_s = p->chunk / p->line_rate_bps;
+	if (p->stalled_s > w->max_stalled_s)
+		w->max_stalled_s = p->stalled_s;
+	if (p->chunk > w->max_chunk)
+		w->max_chunk = p->chunk;
+	return 0;
+}
+
+/* 100 kB/s each way: a 1 MiB chunk needs 10 s, the stall timeout is 3 s.
+ * With a fixed per-reply timeout nothing would ever be stored; the
+ * download must finish without a single retry, in chunks of <= 2 s. */
+static void test_slow_line(void **state)
+{
+	struct relay_opts ro = { .rate_bps = 100000 };
+	struct link_config h = LINK_CONFIG_INIT(LINK_ROLE_HOST), s = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	struct transfer_opts o = TRANSFER_OPTS_INIT;
+	struct transfer_result r;
+	struct errbuf eb = { { 0 } };
+	struct slow_watch w = { 0 };
+	char dir[64] = "/tmp/test_transfer_slow_XXXXXX", src[128], dst[128], cmd[128];
+	struct tstation ts;
+	struct relay *rel;
+	struct link *hl, *sl;
+
+	(void)state;
+	assert_non_null(mkdtemp(dir));
+	snprintf(src, sizeof(src), "%s/scan.ppm", dir);
+	snprintf(dst, sizeof(dst), "%s/got.ppm", dir);
+	assert_int_equal(tfile_make(src, 400000, 9, false), 0);
+	rel = relay_new(dir, &ro, &eb);
+	assert_non_null(rel);
+	sl = link_open(transport_tty_open(relay_path(rel, 0), 1000000, &eb), &s, &eb);
+	hl = link_open(transport_tty_open(relay_path(rel, 1), 1000000, &eb), &h, &eb);
+	assert_non_null(sl);
+	assert_non_null(hl);
+	assert_int_equal(tstation_start(&ts, sl, "scan-1", src), 0);
+	assert_int_equal(link_wait_connected(hl, 10000, &eb), 0);
+	o.compress = false;
+	o.chunk = 1 << 20;
+	o.stall_timeout_ms = 3000;
+	o.progress = slow_progress;
+	o.ctx = &w;
+	if (transfer_download(hl, "scan-1", dst, &o, &r, &eb) < 0)
+		fail_msg("slow download failed: %s", eb.msg);
+	assert_string_equal(r.sha256, ts.sha);
+	assert_int_equal(r.reconnects, 0);
+	assert_true(w.max_chunk_s > 0 && w.max_chunk_s <= 2.0);
+	assert_true(w.max_chunk < 1u << 20);
+	assert_true(w.max_stalled_s < 3.0);
+	printf("checked: 400000 bytes at 100 kB/s in %.1f s, 0 retries, %u requests, largest chunk %u bytes "
+	       "(%.2f s of the line), longest wait for a byte %.2f s (stall timeout 3 s)\n", r.seconds,
+	       r.requests, w.max_chunk, w.max_chunk_s, w.max_stalled_s);
+	tstation_stop(&ts);
+	link_close(hl);
+	link_close(sl);
+	relay_free(rel);
+	snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
+	assert_int_equal(system(cmd), 0);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test_setup_teardown(test_download_raw_and_zstd, fx_setup, fx_teardown),
 		cmocka_unit_test_setup_teardown(test_cancel_and_resume, fx_setup, fx_teardown),
 		cmocka_unit_test_setup_teardown(test_hash_mismatch_and_errors, fx_setup, fx_teardown),
+		cmocka_unit_test(test_slow_line),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
