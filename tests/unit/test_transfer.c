@@ -1,11 +1,13 @@
 /* test_transfer.c - chunked download over a socketpair: raw and zstd,
  * SHA-256 verification, cancel and resume from the sidecar, hash mismatch,
  * unknown scan, the chunk server's bounds; over a paced pty relay, a slow
- * line where one 1 MiB chunk takes longer than the stall timeout. */
+ * line where one 1 MiB chunk takes longer than the stall timeout, and the
+ * metadata request asked again across a dead line. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <errno.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -250,6 +252,75 @@ static void test_slow_line(void **state)
 	assert_int_equal(system(cmd), 0);
 }
 
+struct unpause {
+	struct relay *rel;
+	int after_ms;
+};
+
+static void *unpause_later(void *arg)
+{
+	struct unpause *u = arg;
+
+	usleep((useconds_t)u->after_ms * 1000);
+	relay_set_paused(u->rel, false);
+	return NULL;
+}
+
+/* The line goes dead just before SCAN_META and stays dead past the
+ * session's 1 s dead time: transfer_call waits for the new session and
+ * asks again instead of failing (the first request of a download). */
+static void test_meta_across_cut(void **state)
+{
+	struct relay_opts ro = { 0 };
+	struct link_config h = LINK_CONFIG_INIT(LINK_ROLE_HOST), s = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	struct transfer_opts o = TRANSFER_OPTS_INIT;
+	struct msg req = MSG_INIT(SCAN_META), *rep = NULL;
+	struct errbuf eb = { { 0 } };
+	char dir[64] = "/tmp/test_transfer_cut_XXXXXX", src[128], cmd[128];
+	struct unpause u;
+	struct tstation ts;
+	struct relay *rel;
+	struct link *hl, *sl;
+	uint64_t sessions;
+	pthread_t thr;
+
+	(void)state;
+	assert_non_null(mkdtemp(dir));
+	snprintf(src, sizeof(src), "%s/scan.ppm", dir);
+	assert_int_equal(tfile_make(src, 100000, 3, false), 0);
+	rel = relay_new(dir, &ro, &eb);
+	assert_non_null(rel);
+	h.dead_ms = s.dead_ms = 1000;
+	sl = link_open(transport_tty_open(relay_path(rel, 0), 3000000, &eb), &s, &eb);
+	hl = link_open(transport_tty_open(relay_path(rel, 1), 3000000, &eb), &h, &eb);
+	assert_non_null(sl);
+	assert_non_null(hl);
+	assert_int_equal(tstation_start(&ts, sl, "scan-1", src), 0);
+	assert_int_equal(link_wait_connected(hl, 10000, &eb), 0);
+	sessions = link_session_count(hl);
+	relay_set_paused(rel, true);
+	u = (struct unpause){ .rel = rel, .after_ms = 2500 };
+	assert_int_equal(pthread_create(&thr, NULL, unpause_later, &u), 0);
+	o.stall_timeout_ms = 1000;
+	req.u.scan_meta.scan_id = "scan-1";
+	if (transfer_call(hl, &req, MSG_SCAN_META_REPLY, &rep, &o, &eb) < 0)
+		fail_msg("SCAN_META across the cut failed: %s", eb.msg);
+	pthread_join(thr, NULL);
+	assert_true(rep->u.scan_meta_reply.texture_bytes == 100000);
+	assert_string_equal(rep->u.scan_meta_reply.texture_sha256, ts.sha);
+	assert_true(link_session_count(hl) > sessions);
+	printf("checked: SCAN_META asked across a 2.5 s dead line: answered after %llu new session(s), "
+	       "%llu bytes, sha %.16s...\n", (unsigned long long)(link_session_count(hl) - sessions),
+	       (unsigned long long)rep->u.scan_meta_reply.texture_bytes, rep->u.scan_meta_reply.texture_sha256);
+	msg_free(rep);
+	tstation_stop(&ts);
+	link_close(hl);
+	link_close(sl);
+	relay_free(rel);
+	snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
+	assert_int_equal(system(cmd), 0);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -257,6 +328,7 @@ int main(void)
 		cmocka_unit_test_setup_teardown(test_cancel_and_resume, fx_setup, fx_teardown),
 		cmocka_unit_test_setup_teardown(test_hash_mismatch_and_errors, fx_setup, fx_teardown),
 		cmocka_unit_test(test_slow_line),
+		cmocka_unit_test(test_meta_across_cut),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
