@@ -28,6 +28,7 @@ struct emu_relay {
 	double line_Bps;		/* > 0: pace each direction to this many bytes/s */
 	double free_at[2];		/* per direction: when the line can take more */
 	double down_until;		/* a dead line (bytes lost) until this time */
+	double host_seen;		/* when the host's end last sent a byte */
 };
 
 static double mono_s(void)
@@ -82,6 +83,8 @@ static void pump(struct emu_relay *r, int dir, int from, int to, bool corrupt, u
 	if (n <= 0)
 		return;
 	pthread_mutex_lock(&r->lock);
+	if (dir == 1)
+		r->host_seen = now;
 	if (r->line_Bps > 0)
 		r->free_at[dir] = (r->free_at[dir] > now ? r->free_at[dir] : now) + n / r->line_Bps;
 	if (now < r->down_until) {
@@ -247,4 +250,14 @@ uint64_t emu_relay_lost(struct emu_relay *r)
 	n = r->lost;
 	pthread_mutex_unlock(&r->lock);
 	return n;
+}
+
+bool emu_relay_host_active(struct emu_relay *r, double seconds)
+{
+	bool active;
+
+	pthread_mutex_lock(&r->lock);
+	active = r->host_seen > 0 && mono_s() - r->host_seen <= seconds;
+	pthread_mutex_unlock(&r->lock);
+	return active;
 }

@@ -5,6 +5,7 @@
 #ifndef BOARD_EMU_EMU_RELAY_H
 #define BOARD_EMU_EMU_RELAY_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
 #include "common/errbuf.h"
@@ -28,6 +29,8 @@ void emu_relay_counts(struct emu_relay *r, uint64_t *to_host, uint64_t *to_daemo
 void emu_relay_set_line_rate(struct emu_relay *r, double bytes_per_s);
 /* A dead line for `seconds` from now: bytes both ways are lost, no hangup. */
 void emu_relay_cut(struct emu_relay *r, double seconds);
+/* True if the host's end sent a byte within the last `seconds`. */
+bool emu_relay_host_active(struct emu_relay *r, double seconds);
 /* Bytes lost to cuts so far. */
 uint64_t emu_relay_lost(struct emu_relay *r);
 

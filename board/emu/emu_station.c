@@ -432,7 +432,7 @@ static int spawn_daemon(struct station *s, const char *conf, pid_t *pid, struct 
 }
 
 /* Says how the daemon ended (stderr and records); an unrequested end
- * leaves a stand-in on the link that tells the host for a while. */
+ * while a host is on the link leaves a stand-in that tells it for a while. */
 static void report_death(struct station *s, pid_t pid, int status)
 {
 	char why[200];
@@ -449,7 +449,9 @@ static void report_death(struct station *s, pid_t pid, int status)
 	rec(s, emu_now_ns(), "daemon stopped pid=%d %s=%d requested=%d", (int)pid,
 	    WIFSIGNALED(status) ? "signal" : "status",
 	    WIFSIGNALED(status) ? WTERMSIG(status) : WEXITSTATUS(status), stop_requested ? 1 : 0);
-	if (stop_requested)
+	/* only a host that is talking to the station needs telling (a host
+	 * link sends at least every second while its session is up) */
+	if (stop_requested || !emu_relay_host_active(s->relay, 3.0))
 		return;
 	fprintf(stderr, "scanstation-emu: telling hosts on the link for %.0f s (SIGTERM ends it)\n",
 		EMU_DEAD_STATION_S);
