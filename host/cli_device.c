@@ -1116,6 +1116,7 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 	if (!l)
 		return ec;
 	signal(SIGINT, on_sigint);
+	signal(SIGXFSZ, SIG_IGN);	/* a file size limit is a write error (EFBIG), not death */
 	if (optind < argc && strcmp(argv[optind], "latest") != 0) {
 		snprintf(id, sizeof(id), "%s", argv[optind]);
 	} else if ((rc = latest_scan(l, id, &eb)) < 0) {

@@ -3,11 +3,11 @@
 # stored, through the real CLI and the emulated station on a paced serial
 # line (--line-baud): bad outputs (--out = --meta, a directory, /dev/full,
 # an unknown extension, a missing directory) are refused with exit 8 before
-# any byte moves; a .part held by another process is refused naming its
-# PID; of two concurrent downloads to one target one wins and the kept file
-# hashes to the station's SHA-256; a kill -9 of a 1.5 MB download resumes
-# from > 0; a second client on the same tty is refused at once with the
-# holder's PID.
+# any byte moves; a write error in mid-download exits 8 too; a .part held
+# by another process is refused naming its PID; of two concurrent downloads
+# to one target one wins and the kept file hashes to the station's SHA-256;
+# a kill -9 of a 1.5 MB download resumes from > 0; a second client on the
+# same tty is refused at once with the holder's PID.
 set -u
 B=$(cd "${BUILDDIR:-build}" 2>/dev/null && pwd)
 T=$(mktemp -d)
@@ -77,6 +77,15 @@ kill -KILL "$holder"; wait "$holder" 2>/dev/null
 out=$("$SF" status --port "$PA" 2>&1) && echo "$out" | grep -q "homed" \
 	&& pass "after the holder was killed (-9) the port is free again" \
 	|| fail "port still refused after the holder died: $out"
+
+# --- a write error in mid-download (file size limit): exit 8, not 4 ---
+out=$(ulimit -f 200; "$SF" download "$ida" --port "$PA" --no-compress --no-progress --out "$T/big.ppm" 2>&1); rc=$?
+if [ $rc -eq 8 ] && echo "$out" | grep -q "big.ppm.part: File too large"; then
+	pass "write error in mid-download (ulimit -f 200): exit 8: $(echo "$out" | tail -1)"
+else
+	fail "write error in mid-download: exit $rc (want 8): $out"
+fi
+[ ! -e "$T/big.ppm" ] && pass "nothing renamed into place after the write error" || fail "big.ppm created"
 
 # --- a .part locked by another process: refused, naming its PID ---
 : > "$T/held.ppm.part"
