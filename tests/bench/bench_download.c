@@ -369,7 +369,9 @@ serial:
 		return 1;
 	fprintf(o, "{\n  \"bench\": \"download\",\n  \"bytes\": %u,\n", BENCH_BYTES);
 	fprintf(o, "  \"note\": \"link+transfer: transfer_download of an incompressible scan, SHA-256 verified; "
-		   "raw: plain bytes over the same path in the same run\",\n");
+		   "raw: plain bytes over the same path in the same run; serial_*: one 1.5 MB uncompressed "
+		   "download over a pty relay paced to 921600 baud (92160 bytes/s each way), clean and with "
+		   "1e-3 of the bytes lost, seconds from the handshake, goodput = bytes / seconds / 92160\",\n");
 	fprintf(o, "  \"runs\": %d,\n  \"sha256\": \"%s\",\n  \"results\": {\n", BENCH_RUNS, usb_link.best.sha);
 	if (!serial_only) {
 		put_fig(o, "usb_link_transfer", &usb_link, 0);
