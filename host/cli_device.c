@@ -6,6 +6,10 @@
 #include <ctype.h>
 #include <errno.h>
 #include <getopt.h>
+#include <limits.h>
+#include <stdarg.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -27,7 +31,14 @@
 #define DEFAULT_CONNECT_MS  5000
 #define DEFAULT_CALL_MS     10000
 #define HOME_TIMEOUT_MS     180000
-#define SCAN_TIMEOUT_MS     900000
+#define SCAN_TIMEOUT_MS     900000	/* a scan must end within this (documented in --help) */
+#define SCAN_LOST_S         20		/* ... and the station must not be silent this long */
+#define SCAN_POLL_S         2.0		/* ask the station's state this often while following */
+#define SCAN_POLL_CALL_MS   3000
+#define DOWNLOAD_STALL_NOTE_S   3.0	/* say so after this long without data */
+#define DOWNLOAD_SLOW_NOTE_S    3.0	/* judge the line's speed after this long */
+#define DOWNLOAD_LOSSY_NOTE_FRAMES 20	/* say "lossy" after this many corrupt frames */
+#define DOWNLOAD_SPACE_MARGIN   (1u << 20)
 
 static volatile sig_atomic_t interrupted;
 
@@ -41,6 +52,7 @@ static void on_sigint(int sig)
 struct dev_opts {
 	struct station_addr addr;
 	int connect_ms;
+	bool timeout_given;	/* --timeout: also "no progress for this long" */
 	int quiet;
 	int progress;		/* 0 auto (TTY), 1 always, -1 never */
 };
@@ -109,6 +121,7 @@ static int common_opt(const char *cmd, int c, struct dev_opts *o)
 			return usage_error(cmd, "--timeout takes seconds from 1 to 3600, not '%s'",
 					   optarg) ? -2 : -2;
 		o->connect_ms = (int)v * 1000;
+		o->timeout_given = true;
 		return 1;
 	case 'q':
 		o->quiet = 1;
@@ -370,6 +383,9 @@ static int cmd_devices(int argc, char **argv, struct dev_opts *o, const char **p
 
 struct watch {
 	const struct dev_opts *o;
+	char prev_stored[48];	/* the station's last stored scan before this one */
+	bool seen_active;	/* the scan was seen running (event or state) */
+	bool from_state;	/* the end was learnt from STATUS, not EV_SCAN_DONE */
 	struct progress bar;
 	const char *op;		/* EV_PROGRESS op shown on the bar */
 	char scan_id[48];
@@ -378,6 +394,13 @@ struct watch {
 	int fault;
 	char fault_text[256];
 };
+
+/* A state in which a scan is under way (waiting for the button included). */
+static bool scan_state_active(unsigned state)
+{
+	return state == MSG_STATE_WAIT_CONFIRM || state == MSG_STATE_SCANNING ||
+	       state == MSG_STATE_STITCHING || state == MSG_STATE_SAVING;
+}
 
 static int watch_event(const struct msg *ev, void *ctx)
 {
@@ -393,6 +416,8 @@ static int watch_event(const struct msg *ev, void *ctx)
 		progress_update(&w->bar, ev->u.ev_progress.done, 0, false);
 		return 0;
 	}
+	if (ev->type == MSG_EV_STATE && scan_state_active(ev->u.ev_state.state))
+		w->seen_active = true;
 	if (ev->type == MSG_EV_STATE || ev->type == MSG_EV_LOG)
 		progress_finish(&w->bar);
 	if (ev->type == MSG_EV_FAULT) {
@@ -565,7 +590,7 @@ static int latest_scan(struct link *l, char id[48], struct errbuf *eb)
 
 	req.u.scan_list.start = 0;
 	req.u.scan_list.max = 1;
-	rc = link_call(l, &req, MSG_SCAN_LIST_REPLY, &rep, DEFAULT_CALL_MS, eb);
+	rc = transfer_call(l, &req, MSG_SCAN_LIST_REPLY, &rep, NULL, eb);
 	if (rc < 0)
 		return rc;
 	if (rep->u.scan_list_reply.count == 0) {
@@ -671,24 +696,68 @@ static int cmd_scans(int argc, char **argv, struct dev_opts *o)
 /* ---- scan ------------------------------------------------------------- */
 
 /* Follows a scan started at the station (by its button): the one running
- * now, else the next one. Fills w->scan_id when it is known. */
+ * now, else the next one. Notes the last stored scan (w->prev_stored) so
+ * that a new one can be told from it. */
 static int attach_scan(struct link *l, struct watch *w, struct errbuf *eb)
 {
 	struct msg req = MSG_INIT(STATUS_GET), *st;
+	bool running;
 	int rc;
 
 	rc = link_call(l, &req, MSG_STATUS, &st, DEFAULT_CALL_MS, eb);
 	if (rc < 0)
 		return rc;
-	if (st->u.status.state == MSG_STATE_SCANNING || st->u.status.state == MSG_STATE_STITCHING ||
-	    st->u.status.state == MSG_STATE_SAVING || st->u.status.state == MSG_STATE_WAIT_CONFIRM)
-		snprintf(w->scan_id, sizeof(w->scan_id), "%s", st->u.status.scan_id);
+	running = scan_state_active(st->u.status.state);
+	w->seen_active = running;
+	snprintf(w->prev_stored, sizeof(w->prev_stored), "%s", st->u.status.scan_id);
 	if (!w->o->quiet)
-		fprintf(stderr, w->scan_id[0] ? "following scan %s\n" :
-			"waiting for a scan to be started at the station (its scan button)%s\n",
-			w->scan_id);
+		fprintf(stderr, running ? "following the scan running at the station (%s)\n" :
+			"waiting for a scan to be started at the station (its scan button)\n",
+			st->u.status.state_name);
 	msg_free(st);
 	return 0;
+}
+
+/* Asks the station where the scan is (after a reconnect, and every
+ * SCAN_POLL_S in case an event was lost): a new stored scan (confirmed by
+ * SCAN_META of its id), a fault, or still running. */
+static void scan_poll_state(struct link *l, struct watch *w)
+{
+	struct msg req = MSG_INIT(STATUS_GET), *st;
+	struct errbuf eb = { "" };
+
+	if (link_call(l, &req, MSG_STATUS, &st, SCAN_POLL_CALL_MS, &eb) < 0)
+		return;	/* the loop notices a lost link */
+	if (scan_state_active(st->u.status.state)) {
+		w->seen_active = true;
+	} else if (st->u.status.fault || st->u.status.state == MSG_STATE_FAULT ||
+		   st->u.status.state == MSG_STATE_ESTOP) {
+		if (w->seen_active || st->u.status.state == MSG_STATE_FAULT) {
+			w->fault = st->u.status.fault ? st->u.status.fault : 1;
+			snprintf(w->fault_text, sizeof(w->fault_text), "%s", st->u.status.fault_text[0] ?
+				 st->u.status.fault_text : st->u.status.state_name);
+		}
+	} else if (st->u.status.scan_id[0] && strcmp(st->u.status.scan_id, w->prev_stored) != 0) {
+		struct msg mreq = MSG_INIT(SCAN_META), *mrep;
+
+		mreq.u.scan_meta.scan_id = st->u.status.scan_id;
+		if (link_call(l, &mreq, MSG_SCAN_META_REPLY, &mrep, SCAN_POLL_CALL_MS, &eb) == 0) {
+			w->done_ok = 1;
+			w->from_state = true;
+			snprintf(w->scan_id, sizeof(w->scan_id), "%s", st->u.status.scan_id);
+			msg_free(mrep);
+		} else if (w->seen_active) {
+			w->done_ok = -1;
+			snprintf(w->scan_id, sizeof(w->scan_id), "%s", st->u.status.scan_id);
+			snprintf(w->done_text, sizeof(w->done_text), "the station ended it but does not "
+				 "have it: %s", eb.msg);
+		}
+	} else if (w->seen_active) {
+		w->done_ok = -1;
+		snprintf(w->done_text, sizeof(w->done_text), "the scan ended without being stored "
+			 "(the station is %s)", st->u.status.state_name);
+	}
+	msg_free(st);
 }
 
 static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long columns,
@@ -697,7 +766,8 @@ static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long c
 	struct msg req = MSG_INIT(SCAN_START), *rep, *ev;
 	struct watch w = { .o = o, .op = "*" };
 	struct errbuf eb = { "" };
-	double deadline;
+	double deadline, next_poll, lost_since = 0;
+	uint64_t sess;
 	struct link *l;
 	int ec = 0, rc;
 
@@ -717,6 +787,17 @@ static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long c
 			return call_failed(argv[0], rc, &eb);
 		}
 		goto follow;
+	}
+	{
+		struct msg sreq = MSG_INIT(STATUS_GET), *st;
+
+		rc = link_call(l, &sreq, MSG_STATUS, &st, DEFAULT_CALL_MS, &eb);
+		if (rc < 0) {
+			link_close(l);
+			return call_failed(argv[0], rc, &eb);
+		}
+		snprintf(w.prev_stored, sizeof(w.prev_stored), "%s", st->u.status.scan_id);
+		msg_free(st);
 	}
 	rc = call_watching(l, &req, MSG_SCAN_ACCEPTED, &rep, DEFAULT_CALL_MS, watch_event, &w, &eb);
 	if (rc < 0) {
@@ -744,7 +825,11 @@ static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long c
 	}
 follow:
 	deadline = progress_now() + SCAN_TIMEOUT_MS / 1000.0;
+	next_poll = progress_now() + SCAN_POLL_S;
+	sess = link_session_count(l);
 	while (!w.done_ok && !w.fault && !interrupted && progress_now() < deadline) {
+		double now;
+
 		if (link_recv(l, &ev, 200) == 0) {
 			if (ev->type == MSG_EV_CONFIRM && (ev->u.ev_confirm.confirm == MSG_CONFIRM_TIMEOUT ||
 							   ev->u.ev_confirm.confirm == MSG_CONFIRM_DECLINED)) {
@@ -758,6 +843,39 @@ follow:
 			}
 			watch_event(ev, &w);
 			msg_free(ev);
+			continue;
+		}
+		now = progress_now();
+		if (link_get_state(l) != LINK_UP) {
+			if (!lost_since) {
+				lost_since = now;
+				progress_finish(&w.bar);
+				if (!o->quiet)
+					fprintf(stderr, "scanfit %s: lost the station; waiting up to %d s for it "
+						"to come back\n", argv[0], SCAN_LOST_S);
+			}
+			if (now - lost_since >= SCAN_LOST_S) {
+				struct errbuf why = { "" };
+
+				link_last_error(l, &why);
+				progress_finish(&w.bar);
+				fprintf(stderr, "scanfit %s: gave up: no answer from the station for %d s "
+					"during the scan (%s; the station daemon stopped, the station is off or "
+					"the line is cut); 'scanfit scans' shows whether it was stored\n",
+					argv[0], SCAN_LOST_S, why.msg[0] ? why.msg : "no session");
+				link_close(l);
+				return CLI_EXIT_NO_STATION;
+			}
+			continue;
+		}
+		if (lost_since || link_session_count(l) != sess || now >= next_poll) {
+			if (lost_since && !o->quiet)
+				fprintf(stderr, "scanfit %s: the station is back; asking it where the scan "
+					"is\n", argv[0]);
+			lost_since = 0;
+			sess = link_session_count(l);
+			scan_poll_state(l, &w);
+			next_poll = progress_now() + SCAN_POLL_S;
 		}
 	}
 	progress_finish(&w.bar);
@@ -779,22 +897,76 @@ follow:
 		return CLI_EXIT_REFUSED;
 	}
 	if (!w.done_ok) {
-		fprintf(stderr, "scanfit %s: scan did not finish within %d s\n", argv[0],
+		fprintf(stderr, "scanfit %s: gave up: the scan did not finish within %d s\n", argv[0],
 			SCAN_TIMEOUT_MS / 1000);
 		return 1;
 	}
+	if (!o->quiet)
+		fprintf(stderr, "scan stored as %s%s\n", w.scan_id, w.from_state ?
+			" (learnt from the station's state: its end event was missed)" : "");
 	printf("%s\n", w.scan_id);
 	return 0;
 }
 
 /* ---- download --------------------------------------------------------- */
 
+/* What the download's progress callback shows: the bar, and a line when the
+ * line is slow, stalled or lossy, with the reason. */
+struct dl_ui {
+	struct progress bar;
+	const struct dev_opts *o;
+	uint32_t line_bps;	/* the serial line's raw rate, 0 unknown (USB) */
+	bool said_slow, in_stall;
+	uint64_t said_bad;
+};
+
+static void dl_note(struct dl_ui *u, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void dl_note(struct dl_ui *u, const char *fmt, ...)
+{
+	va_list ap;
+
+	if (u->o->quiet)
+		return;
+	progress_finish(&u->bar);
+	fprintf(stderr, "download: ");
+	va_start(ap, fmt);
+	vfprintf(stderr, fmt, ap);
+	va_end(ap);
+	fputc('\n', stderr);
+}
+
 static int download_progress(const struct transfer_progress *p, void *ctx)
 {
-	struct progress *bar = ctx;
+	struct dl_ui *u = ctx;
+	double left = p->rate_bps > 0 ? (p->total - p->done) / p->rate_bps : -1;
 
-	bar->total = p->total;
-	progress_update(bar, p->done, p->rate_bps, true);
+	if (p->stalled_s >= DOWNLOAD_STALL_NOTE_S && !u->in_stall) {
+		u->in_stall = true;
+		dl_note(u, "no data from the station for %.0f s at %.1f of %.1f MB (line cut, unplugged or "
+			"station busy); asking again after %.0f s without data (--timeout)", p->stalled_s,
+			p->done / 1e6, p->total / 1e6, p->stall_timeout_s);
+	} else if (p->stalled_s < 1.0 && u->in_stall) {
+		u->in_stall = false;
+		dl_note(u, "data flowing again (%s)", p->why ? p->why : "recovered");
+	}
+	if (!u->said_slow && p->elapsed_s >= DOWNLOAD_SLOW_NOTE_S && p->line_rate_bps > 0 && left > 1) {
+		u->said_slow = true;
+		if (u->line_bps && p->line_rate_bps < 2.0 * u->line_bps)
+			dl_note(u, "slow line: %.1f kB/s on a %u baud serial line (%.1f kB/s raw, %.0f%%); "
+				"%.0f kB chunks; about %.0f s left", p->line_rate_bps / 1e3, u->line_bps * 10,
+				u->line_bps / 1e3, 100.0 * p->line_rate_bps / u->line_bps, p->chunk / 1e3, left);
+		else if (p->line_rate_bps < 1e6)
+			dl_note(u, "slow line: %.1f kB/s (%.0f kB chunks); about %.0f s left",
+				p->line_rate_bps / 1e3, p->chunk / 1e3, left);
+	}
+	if (p->bad_crc >= u->said_bad + DOWNLOAD_LOSSY_NOTE_FRAMES) {
+		dl_note(u, "lossy line: %llu corrupt frames received, %llu frames sent again; the link "
+			"repairs them (slower, not wrong)", (unsigned long long)p->bad_crc,
+			(unsigned long long)p->retransmissions);
+		u->said_bad = p->bad_crc + 10 * DOWNLOAD_LOSSY_NOTE_FRAMES;
+	}
+	u->bar.total = p->total;
+	progress_update(&u->bar, p->done, p->rate_bps, true);
 	return interrupted;
 }
 
@@ -822,21 +994,172 @@ static int write_text_file(const char *path, const char *text, struct errbuf *eb
 		unlink(tmp);
 		return errbuf_set(eb, -e, "%s: %s", tmp, strerror(e));
 	}
-	fclose(f);
+	if (fclose(f) != 0) {
+		int e = errno;
+
+		unlink(tmp);
+		return errbuf_set(eb, -e, "%s: %s", tmp, strerror(e));
+	}
 	if (rename(tmp, path) != 0)
 		return errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
 	return 0;
 }
 
-static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *out,
-			const char *meta_out, bool compress, bool keep_raw)
+/* The texture formats download writes, by --out's extension. */
+static const char *const download_exts[] = { ".png", ".tif", ".tiff", ".exr", ".ppm", ".jpg", ".jpeg", NULL };
+
+/* The directory part of path ("." if none) into dir. */
+static void path_dir(const char *path, char *dir, size_t n)
+{
+	const char *slash = strrchr(path, '/');
+
+	if (!slash)
+		snprintf(dir, n, ".");
+	else if (slash == path)
+		snprintf(dir, n, "/");
+	else
+		snprintf(dir, n, "%.*s", (int)(slash - path), path);
+}
+
+/* path with its directory resolved (the file itself need not exist). */
+static void path_canon(const char *path, char *out, size_t n)
+{
+	char dir[4096], real[PATH_MAX];
+	const char *base = strrchr(path, '/');
+
+	path_dir(path, dir, sizeof(dir));
+	base = base ? base + 1 : path;
+	if (realpath(dir, real))
+		snprintf(out, n, "%s/%s", real, base);
+	else
+		snprintf(out, n, "%s", path);
+}
+
+/* An output file: a regular file (or none yet) in a writable directory. */
+static int check_output_path(const char *what, const char *path, struct errbuf *eb)
+{
+	char dir[4096];
+	struct stat st;
+
+	if (!*path)
+		return errbuf_set(eb, -EINVAL, "%s: empty file name", what);
+	if (path[strlen(path) - 1] == '/')
+		return errbuf_set(eb, -EISDIR, "%s %s: names a directory, not a file", what, path);
+	if (stat(path, &st) == 0) {
+		if (S_ISDIR(st.st_mode))
+			return errbuf_set(eb, -EISDIR, "%s %s: is a directory, not a file", what, path);
+		if (!S_ISREG(st.st_mode))
+			return errbuf_set(eb, -EINVAL, "%s %s: is a device or special file, not a regular "
+					  "file (downloads are written to files)", what, path);
+	}
+	path_dir(path, dir, sizeof(dir));
+	if (stat(dir, &st) != 0)
+		return errbuf_set(eb, -errno, "%s %s: directory %s: %s", what, path, dir, strerror(errno));
+	if (!S_ISDIR(st.st_mode))
+		return errbuf_set(eb, -ENOTDIR, "%s %s: %s is not a directory", what, path, dir);
+	if (access(dir, W_OK | X_OK) != 0)
+		return errbuf_set(eb, -errno, "%s %s: cannot write in %s: %s", what, path, dir, strerror(errno));
+	return 0;
+}
+
+/* Checks download's outputs before any byte moves: texture extension, the
+ * texture, raw and metadata files (kinds, directories), no two the same. */
+static int check_download_outputs(const char *out, const char *raw, const char *meta, struct errbuf *eb)
+{
+	char a[PATH_MAX + 256], b[PATH_MAX + 256], c[PATH_MAX + 256];
+	bool ext_ok = false;
+	struct stat so, sm;
+	int rc;
+
+	if ((rc = check_output_path("--out", out, eb)) < 0)
+		return rc;
+	for (int i = 0; download_exts[i]; i++)
+		ext_ok |= has_ext(out, download_exts[i]);
+	if (!ext_ok)
+		return errbuf_set(eb, -EINVAL, "--out %s: unknown texture format; the extension must be one "
+				  "of .png .tif .tiff .exr .ppm .jpg .jpeg", out);
+	if ((strcmp(raw, out) && (rc = check_output_path("raw file", raw, eb)) < 0) ||
+	    (rc = check_output_path("--meta", meta, eb)) < 0)
+		return rc;
+	path_canon(out, a, sizeof(a));
+	path_canon(meta, b, sizeof(b));
+	path_canon(raw, c, sizeof(c));
+	if (!strcmp(a, b) || !strcmp(c, b) ||
+	    (stat(out, &so) == 0 && stat(meta, &sm) == 0 && so.st_dev == sm.st_dev && so.st_ino == sm.st_ino))
+		return errbuf_set(eb, -EINVAL, "--out %s and --meta %s name the same file; give two "
+				  "different files", out, meta);
+	return 0;
+}
+
+/* Enough free space beside raw for the bytes still to come. */
+static int check_free_space(const char *raw, uint64_t total, struct errbuf *eb)
+{
+	char dir[4096], part[4200];
+	struct statvfs vfs;
+	struct stat st;
+	uint64_t have = 0, need, avail;
+
+	snprintf(part, sizeof(part), "%s%s", raw, TRANSFER_PART_SUFFIX);
+	if (stat(part, &st) == 0 && S_ISREG(st.st_mode))
+		have = (uint64_t)st.st_size < total ? (uint64_t)st.st_size : total;
+	need = total - have + DOWNLOAD_SPACE_MARGIN;
+	path_dir(raw, dir, sizeof(dir));
+	if (statvfs(dir, &vfs) != 0)
+		return errbuf_set(eb, -errno, "%s: %s", dir, strerror(errno));
+	avail = (uint64_t)vfs.f_bavail * vfs.f_frsize;
+	if (avail < need)
+		return errbuf_set(eb, -ENOSPC, "%s: %.1f MB free, the download needs %.1f MB", dir,
+				  avail / 1e6, need / 1e6);
+	return 0;
+}
+
+/* Exit code of a failed transfer_download. */
+static int download_exit(int rc, const struct transfer_result *res)
+{
+	if (res->local_error)
+		return CLI_EXIT_OUTPUT;
+	if (rc == -EBADMSG || rc == -ECANCELED)
+		return CLI_EXIT_FAIL;
+	if (rc == -ETIMEDOUT || rc == -ECONNRESET || rc == -ESHUTDOWN || rc == -ENOTCONN || rc == -EPIPE)
+		return CLI_EXIT_NO_STATION;
+	return CLI_EXIT_REFUSED;
+}
+
+/* out / meta / raw names for scan id (out and meta may be NULL: defaults). */
+static void download_names(const char *id, const char *out, const char *meta_out, char *outbuf,
+			   char *metabuf, char *raw, size_t n, const char **outp, const char **metap)
+{
+	if (!out) {
+		snprintf(outbuf, n, "%s.png", id);
+		out = outbuf;
+	}
+	if (!meta_out) {
+		size_t k = strlen(out);
+		const char *dot = strrchr(out, '.');
+
+		if (dot && !strchr(dot, '/'))
+			k = (size_t)(dot - out);
+		snprintf(metabuf, n, "%.*s.json", (int)k, out);
+		meta_out = metabuf;
+	}
+	if (has_ext(out, ".ppm"))
+		snprintf(raw, n, "%s", out);
+	else
+		snprintf(raw, n, "%s.download.ppm", out);
+	*outp = out;
+	*metap = meta_out;
+}
+
+static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *out_opt,
+			const char *meta_opt, bool compress, bool keep_raw)
 {
 	struct transfer_opts to = TRANSFER_OPTS_INIT;
-	struct transfer_result res;
+	struct transfer_result res = { 0 };
 	struct msg mreq = MSG_INIT(SCAN_META), *mrep;
 	struct errbuf eb = { "" };
 	char id[48], raw[4096], outbuf[4096], metabuf[4096];
-	struct progress bar;
+	const char *out, *meta_out;
+	struct dl_ui ui = { .o = o };
 	struct image img;
 	struct link *l;
 	int ec = 0, rc;
@@ -846,45 +1169,51 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 	if (optind < argc && strcmp(argv[optind], "latest") != 0 &&
 	    scanmeta_check_id(argv[optind], &eb) < 0)
 		return usage_error(argv[0], "%s", eb.msg);
+	if (out_opt || meta_opt) {
+		/* named outputs are checked before the station is even asked */
+		download_names("ID", out_opt, meta_opt, outbuf, metabuf, raw, sizeof(raw), &out, &meta_out);
+		if (out_opt && check_download_outputs(out, raw, meta_out, &eb) < 0)
+			return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
+		if (!out_opt && check_output_path("--meta", meta_out, &eb) < 0)
+			return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
+	}
 	l = open_station(argv[0], o, &ec);
 	if (!l)
 		return ec;
 	signal(SIGINT, on_sigint);
+	signal(SIGXFSZ, SIG_IGN);	/* a file size limit is a write error (EFBIG), not death */
 	if (optind < argc && strcmp(argv[optind], "latest") != 0) {
 		snprintf(id, sizeof(id), "%s", argv[optind]);
 	} else if ((rc = latest_scan(l, id, &eb)) < 0) {
 		link_close(l);
 		return call_failed(argv[0], rc, &eb);
 	}
-	if (!out) {
-		snprintf(outbuf, sizeof(outbuf), "%s.png", id);
-		out = outbuf;
+	download_names(id, out_opt, meta_opt, outbuf, metabuf, raw, sizeof(raw), &out, &meta_out);
+	if (check_download_outputs(out, raw, meta_out, &eb) < 0) {
+		link_close(l);
+		return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
 	}
-	if (!meta_out) {
-		size_t n = strlen(out);
-		const char *dot = strrchr(out, '.');
-
-		if (dot && !strchr(dot, '/'))
-			n = (size_t)(dot - out);
-		snprintf(metabuf, sizeof(metabuf), "%.*s.json", (int)n, out);
-		meta_out = metabuf;
-	}
+	if (o->timeout_given)
+		to.stall_timeout_ms = o->connect_ms;
+	if (!o->addr.usb && (o->addr.port || getenv(STATION_PORT_ENV)))
+		ui.line_bps = to.line_bps = (o->addr.baud ? o->addr.baud : STATION_DEFAULT_BAUD) / 10;
 	mreq.u.scan_meta.scan_id = id;
-	rc = link_call(l, &mreq, MSG_SCAN_META_REPLY, &mrep, DEFAULT_CALL_MS, &eb);
+	rc = transfer_call(l, &mreq, MSG_SCAN_META_REPLY, &mrep, &to, &eb);
 	if (rc < 0) {
 		link_close(l);
 		return call_failed(argv[0], rc, &eb);
 	}
-	if (has_ext(out, ".ppm"))
-		snprintf(raw, sizeof(raw), "%s", out);
-	else
-		snprintf(raw, sizeof(raw), "%s.download.ppm", out);
+	if (check_free_space(raw, mrep->u.scan_meta_reply.texture_bytes, &eb) < 0) {
+		msg_free(mrep);
+		link_close(l);
+		return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s", eb.msg);
+	}
 	to.compress = compress;
 	to.progress = download_progress;
-	to.ctx = &bar;
-	progress_start(&bar, "download", mrep->u.scan_meta_reply.texture_bytes, o->progress);
+	to.ctx = &ui;
+	progress_start(&ui.bar, "download", mrep->u.scan_meta_reply.texture_bytes, o->progress);
 	rc = transfer_download(l, id, raw, &to, &res, &eb);
-	progress_finish(&bar);
+	progress_finish(&ui.bar);
 	link_close(l);
 	if (rc < 0) {
 		msg_free(mrep);
@@ -893,34 +1222,35 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 				argv[0]);
 		else
 			fprintf(stderr, "scanfit %s: %s\n", argv[0], eb.msg);
-		return rc == -EBADMSG ? 1 : rc == -ECANCELED ? 1 : CLI_EXIT_NO_STATION;
+		return download_exit(rc, &res);
 	}
 	rc = write_text_file(meta_out, mrep->u.scan_meta_reply.json, &eb);
 	msg_free(mrep);
-	if (rc < 0) {
-		fprintf(stderr, "scanfit %s: %s\n", argv[0], eb.msg);
-		return 1;
-	}
+	if (rc < 0)
+		return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s (the verified texture is in %s)", eb.msg, raw);
 	if (strcmp(raw, out) != 0) {
 		rc = image_read_pnm(raw, &img, &eb);
 		if (rc == 0) {
 			rc = image_save(out, &img, &eb);
 			image_free(&img);
 		}
-		if (rc < 0) {
-			fprintf(stderr, "scanfit %s: converting to %s: %s (the verified raw scan is "
-				"kept in %s)\n", argv[0], out, eb.msg, raw);
-			return 1;
-		}
+		if (rc < 0)
+			return cli_error(argv[0], CLI_EXIT_OUTPUT, "converting to %s: %s (the verified raw scan "
+					 "is kept in %s)", out, eb.msg, raw);
 		if (!keep_raw)
 			unlink(raw);
 	}
-	if (!o->quiet)
-		fprintf(stderr, "downloaded %s: %.1f MB in %.1f s (%.1f MB/s%s%s), SHA-256 %s verified\n",
-			id, res.bytes / 1e6, res.seconds, res.seconds > 0 ?
-			(res.bytes - res.resumed_from) / 1e6 / res.seconds : 0.0,
-			res.resumed_from ? ", resumed" : "", res.reconnects ? ", reconnected" : "",
-			res.sha256);
+	if (!o->quiet) {
+		char resumed[48] = "";
+
+		if (res.resumed_from)
+			snprintf(resumed, sizeof(resumed), ", resumed at %llu bytes",
+				 (unsigned long long)res.resumed_from);
+		fprintf(stderr, "downloaded %s: %.1f MB in %.1f s (%.1f MB/s%s%s), SHA-256 %s verified "
+			"on disk\n", id, res.bytes / 1e6, res.seconds, res.seconds > 0 ?
+			(res.bytes - res.resumed_from) / 1e6 / res.seconds : 0.0, resumed,
+			res.reconnects ? ", reconnected" : "", res.sha256);
+	}
 	printf("%s\n%s\n", out, meta_out);
 	return 0;
 }
@@ -1024,14 +1354,23 @@ void cli_device_usage(FILE *f)
 		"  scan [--range 360|180] [--columns N] [--no-wait]\n"
 		"                             start a scan and follow it with a progress bar;\n"
 		"                             if the station requires it, waits for the\n"
-		"                             operator's button press (says so); prints the id\n"
+		"                             operator's button press (says so); prints the id.\n"
+		"                             Follows the station's state too: after a lost\n"
+		"                             event or a reconnect it asks the station and says\n"
+		"                             'scan stored as ID' or the fault; gives up after\n"
+		"                             %d s without an answer, or %d s in all\n"
 		"  scan --attach              follow the scan running at the station, or the\n"
 		"                             next one its operator starts, to its end\n"
 		"  download [ID|latest] [--out FILE] [--meta FILE] [--no-compress] [--keep-raw]\n"
 		"                             download a scan (resumable: run it again after an\n"
 		"                             interruption), verify its SHA-256, write the texture\n"
-		"                             as PNG, TIFF, EXR or PPM by FILE's extension\n"
-		"                             (default ID.png) and the metadata JSON beside it\n"
+		"                             as PNG, TIFF, EXR, JPEG or PPM by FILE's extension\n"
+		"                             (default ID.png) and the metadata JSON beside it.\n"
+		"                             The SHA-256 is checked on the file on disk before\n"
+		"                             it is renamed into place; FILE.part is locked, so a\n"
+		"                             second download to FILE is refused (naming its\n"
+		"                             PID); outputs are checked first (exit 8). Chunks\n"
+		"                             follow the line's rate; says when it is slow\n"
 		"  abort                      abort the running scan\n"
 		"  reset                      clear a latched fault (after fixing its cause)\n"
 		"  calibrate [all|motor|camera|KIND] [--params JSON]\n"
@@ -1045,12 +1384,17 @@ void cli_device_usage(FILE *f)
 		"  -u, --usb[=VID:PID] the station on USB (default %04x:%04x; with neither\n"
 		"                      option: the only station found on USB)\n"
 		"      --baud RATE     serial rate (default %d)\n"
-		"  -t, --timeout S     seconds to wait for the station to answer (default %d)\n"
+		"  -t, --timeout S     seconds to wait for the station to answer (default %d);\n"
+		"                      download: also how long without any data before the\n"
+		"                      chunks are asked again (default %d)\n"
+
 		"  -q, --quiet         no events or progress on stderr\n"
 		"      --progress, --no-progress   force the progress bar on or off (default:\n"
-		"                      shown when stderr is a terminal)\n",
-		STATION_PORT_ENV, STATION_USB_VID, STATION_USB_PID, STATION_DEFAULT_BAUD,
-		DEFAULT_CONNECT_MS / 1000);
+		"                      shown when stderr is a terminal)\n"
+		"  A serial port is used by one program at a time: another gets 'port in use\n"
+		"  by PID N'.\n",
+		SCAN_LOST_S, SCAN_TIMEOUT_MS / 1000, STATION_PORT_ENV, STATION_USB_VID, STATION_USB_PID,
+		STATION_DEFAULT_BAUD, DEFAULT_CONNECT_MS / 1000, TRANSFER_STALL_MS / 1000);
 }
 
 int cli_device_main(int argc, char **argv)
