@@ -64,6 +64,17 @@ static cJSON *state_to_json(const struct session_state *st)
 		return NULL;
 	cJSON_AddStringToObject(o, "assoc", st->assoc == SESSION_ASSOC_SIDES ? "sides" : "pairwise");
 	cJSON_AddNumberToObject(o, "next_id", st->next_id);
+	{
+		uint32_t mask = st->stages.mask ? st->stages.mask : SESSION_STAGES_DEFAULT;
+		cJSON *so = cJSON_AddObjectToObject(o, "stages"), *run;
+		run = so ? cJSON_AddArrayToObject(so, "run") : NULL;
+		for (int k = 0; run && k < SESSION_STAGES; k++)
+			if (mask & (1u << k))
+				cJSON_AddItemToArray(run, cJSON_CreateString(
+					session_stage_name((enum session_stage)k)));
+		if (so)
+			cJSON_AddNumberToObject(so, "huber_mm", st->stages.huber_mm);
+	}
 	a = cJSON_AddArrayToObject(o, "correspondences");
 	for (uint32_t i = 0; a && i < st->ncorr; i++) {
 		x = cJSON_CreateObject();
@@ -111,6 +122,32 @@ static cJSON *result_to_json(const struct session_result *r)
 	cJSON_AddStringToObject(o, "method", r->method);
 	cJSON_AddBoolToObject(o, "metric", r->metric);
 	cJSON_AddNumberToObject(o, "nmapped", r->nmapped);
+	if (r->proj.kind == PROJECT_CYLINDER && r->proj.width) {
+		/* the fitted placement of the model in the station */
+		cJSON *p = cJSON_AddObjectToObject(o, "placement");
+		cJSON_AddNumberToObject(p, "yaw_deg", r->proj.yaw_deg);
+		cJSON_AddNumberToObject(p, "axis_x", r->proj.axis_x);
+		cJSON_AddNumberToObject(p, "axis_z", r->proj.axis_z);
+		cJSON_AddNumberToObject(p, "height0_mm", r->proj.height0_mm);
+	}
+	{
+		cJSON *pc = cJSON_AddObjectToObject(o, "patch_correction_px");
+		cJSON_AddNumberToObject(pc, "mean", r->patch_mean_px);
+		cJSON_AddNumberToObject(pc, "max", r->patch_max_px);
+	}
+	a = cJSON_AddArrayToObject(o, "stages");
+	for (int k = 0; a && k < SESSION_STAGES; k++) {
+		cJSON *x;
+		if (!r->stage[k].ran)
+			continue;
+		x = cJSON_CreateObject();
+		cJSON_AddItemToArray(a, x);
+		cJSON_AddStringToObject(x, "name", session_stage_name((enum session_stage)k));
+		cJSON_AddNumberToObject(x, "ray_median_mm", r->stage[k].ray_median_mm);
+		cJSON_AddNumberToObject(x, "ray_max_mm", r->stage[k].ray_max_mm);
+		cJSON_AddNumberToObject(x, "rms_px", r->stage[k].rms_px);
+		cJSON_AddStringToObject(x, "change", r->stage[k].change);
+	}
 	a = cJSON_AddArrayToObject(o, "residuals");
 	for (uint32_t i = 0; a && i < r->nres; i++) {
 		cJSON *x = cJSON_CreateObject();
@@ -380,6 +417,36 @@ static int parse_state(struct jctx *c, const struct session *s, const cJSON *o,
 		st->assoc = SESSION_ASSOC_PAIRWISE;
 	else
 		return jerr(c, "state.assoc", "must be \"pairwise\" or \"sides\"");
+	{
+		const cJSON *so = cJSON_GetObjectItemCaseSensitive(o, "stages"), *run, *hb;
+		if (so && !cJSON_IsObject(so))
+			return jerr(c, "state.stages", "must be an object");
+		run = so ? cJSON_GetObjectItemCaseSensitive(so, "run") : NULL;
+		hb = so ? cJSON_GetObjectItemCaseSensitive(so, "huber_mm") : NULL;
+		if (run) {
+			if (!cJSON_IsArray(run))
+				return jerr(c, "state.stages.run", "must be a list of stage names");
+			cJSON_ArrayForEach(it, run) {
+				int k;
+				for (k = 0; k < SESSION_STAGES; k++)
+					if (cJSON_IsString(it) &&
+					    !strcmp(it->valuestring, session_stage_name((enum session_stage)k)))
+						break;
+				if (k == SESSION_STAGES)
+					return jerr(c, "state.stages.run", "unknown stage (place, shape, "
+						    "deform, templates)");
+				st->stages.mask |= 1u << k;
+			}
+			if (!st->stages.mask)
+				return jerr(c, "state.stages.run", "names no stage");
+		}
+		if (hb) {
+			if (!cJSON_IsNumber(hb) || !isfinite(hb->valuedouble) ||
+			    (hb->valuedouble != 0 && (hb->valuedouble < 0.1 || hb->valuedouble > 50)))
+				return jerr(c, "state.stages.huber_mm", "must be 0 or 0.1..50 mm");
+			st->stages.huber_mm = hb->valuedouble;
+		}
+	}
 	if ((rc = parse_corr(c, s, corr, st)))
 		return rc;
 	if (lines && (rc = parse_lines(c, lines, st)))
