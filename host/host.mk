@@ -20,7 +20,7 @@ ifeq ($(USE_DLIB)$(HAVE_DLIB),10)
 $(error WITH_DLIB=1 but pkg-config does not find dlib-1 (apt-get install libdlib-dev))
 endif
 
-HOST_PKGS := assimp egl glesv2 libusb-1.0
+HOST_PKGS := assimp egl glesv2 libusb-1.0 sqlite3 libpq
 HOST_CLI_SRCS := host/scanfit.c $(wildcard host/cli_*.c)
 HOST_SRCS := $(filter-out $(HOST_CLI_SRCS),$(wildcard host/*.c host/*.cpp))
 ifeq ($(USE_DLIB),1)
