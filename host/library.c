@@ -490,6 +490,20 @@ int library_import_scan(struct library *lib, const char *texture_path, const cha
 	/* The station's own file (not a converted copy) must be the one it hashed. */
 	if (m.texture_sha256[0] && m.texture_bytes && (uint64_t)st.st_size == m.texture_bytes)
 		expect = m.texture_sha256;
+	station = m.board_id[0] ? m.board_id : "unknown";
+	{	/* already recorded: say so without copying the texture again */
+		const char *pf[2] = { station, m.id };
+
+		rc = q_i64(lib, Q_SCAN_FIND, 2, pf, &row, eb);
+		if (rc == 0) {
+			if (scan_row)
+				*scan_row = row;
+			return errbuf_set(eb, -EEXIST, "scan %s of station %s is already in the "
+					  "library (scan %" PRId64 ")", m.id, station, row);
+		}
+		if (rc != -ENOENT)
+			return rc;
+	}
 	json = read_text(meta_path, SCANMETA_JSON_MAX, eb);
 	if (!json)
 		return -EIO;
@@ -499,7 +513,6 @@ int library_import_scan(struct library *lib, const char *texture_path, const cha
 		goto out;
 	if ((rc = library_subject_ensure(lib, subject, NULL, &subj, eb)) < 0)
 		goto err_tx;
-	station = m.board_id[0] ? m.board_id : "unknown";
 	{
 		const char *p[10] = { fmt_i64(n1, subj), station, fingerprint ? fingerprint : "",
 				      m.id, fmt_i64(n2, m.time_unix), fmt_i64(n3, m.calibration_version),

@@ -54,18 +54,39 @@ static const char pg_v2[] =
 	"CREATE INDEX sessions_hash ON sessions(hash);";
 static const char *const pg_scripts[] = { pg_v1, pg_v2 };
 
+/* libpq's multi-line messages as one line: "a\n\tb\n" -> "a; b". */
+static void one_line(char *m)
+{
+	char *w = m;
+	size_t n;
+
+	for (char *r = m; *r; r++) {
+		if (*r == '\n') {
+			while (r[1] == '\t' || r[1] == ' ')
+				r++;
+			if (r[1]) {
+				*w++ = ';';
+				*w++ = ' ';
+			}
+			continue;
+		}
+		*w++ = *r;
+	}
+	*w = '\0';
+	n = strlen(m);
+	while (n && m[n - 1] == ' ')
+		m[--n] = '\0';
+}
+
 static int pg_fail(struct lib_pg *p, PGresult *res, struct errbuf *eb)
 {
 	const char *state = res ? PQresultErrorField(res, PG_DIAG_SQLSTATE) : NULL;
 	const char *msg = res ? PQresultErrorMessage(res) : PQerrorMessage(p->conn);
 	char m[400];
-	size_t n;
 	int code = -EIO;
 
 	snprintf(m, sizeof(m), "%s", msg && *msg ? msg : PQerrorMessage(p->conn));
-	n = strlen(m);
-	while (n && (m[n - 1] == '\n' || m[n - 1] == ' '))
-		m[--n] = '\0';
+	one_line(m);
 	if (state && (!strcmp(state, "23505") || !strcmp(state, "23503")))
 		code = -EEXIST;
 	else if (state && (!strcmp(state, "40P01") || !strcmp(state, "40001") ||
@@ -258,12 +279,9 @@ struct lib_db *lib_pg_open(const char *conninfo, struct errbuf *eb)
 	p->conn = PQconnectdb(conninfo);
 	if (!p->conn || PQstatus(p->conn) != CONNECTION_OK) {
 		char m[400];
-		size_t n;
 
 		snprintf(m, sizeof(m), "%s", p->conn ? PQerrorMessage(p->conn) : "out of memory");
-		n = strlen(m);
-		while (n && (m[n - 1] == '\n' || m[n - 1] == ' '))
-			m[--n] = '\0';
+		one_line(m);
 		errbuf_set(eb, -EIO, "cannot connect to the PostgreSQL library: %s", m);
 		pg_close(&p->base);
 		return NULL;

@@ -11,7 +11,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <signal.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 #include <cmocka.h>
 #include <libpq-fe.h>
@@ -732,6 +735,222 @@ static void case_verify_gc(void **state)
 	       bk(f), (unsigned long long)bytes);
 }
 
+
+/* ---- processes at once, and killed ------------------------------------- */
+
+#define CONC_WORKERS   4
+#define CONC_SCANS_PER_S 30	/* prepared per importer and second */
+#define CONC_SECONDS_DEFAULT 2	/* LIBRARY_CONC_SECONDS=30 for the soak */
+
+static double now_s(void)
+{
+	struct timespec t;
+
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + t.tv_nsec * 1e-9;
+}
+
+/* Child: imports w's nscans scans until the deadline; exit status =
+ * failures, the number imported written to fd; a byte to ready_fd (if >= 0)
+ * once the library is open. */
+static void importer(struct fx *f, int w, int nscans, double deadline, int fd, int ready_fd)
+{
+	struct errbuf eb = { "" };
+	struct library *lib = library_open(f->where, f->store, &eb);
+	int done = 0, bad = 0;
+	char subj[32];
+
+	if (!lib) {
+		fprintf(stderr, "importer %d: %s\n", w, eb.msg);
+		_exit(100);
+	}
+	snprintf(subj, sizeof(subj), "conc-%d", w);
+	if (ready_fd >= 0 && write(ready_fd, "r", 1) != 1)
+		_exit(100);
+	for (int i = 0; i < nscans && now_s() < deadline; i++) {
+		char tex[512];
+		int64_t row;
+		int rc;
+
+		snprintf(tex, sizeof(tex), "%s/w%d-%d.ppm", f->dir, w, i);
+		rc = library_import_scan(lib, tex, NULL, subj, NULL, &row, &eb);
+		if (rc == -EEXIST && ready_fd >= 0)
+			continue;	/* resuming after the previous kill */
+		if (rc) {
+			fprintf(stderr, "importer %d scan %d: %s\n", w, i, eb.msg);
+			bad++;
+		} else {
+			done++;
+		}
+	}
+	library_close(lib);
+	if (write(fd, &done, sizeof(done)) != sizeof(done))
+		bad++;
+	_exit(bad > 99 ? 99 : bad);
+}
+
+static void searcher(struct fx *f, int w, double deadline, int fd)
+{
+	struct errbuf eb = { "" };
+	struct library *lib = library_open(f->where, f->store, &eb);
+	int done = 0, bad = 0;
+	char st[32];
+
+	if (!lib) {
+		fprintf(stderr, "searcher %d: %s\n", w, eb.msg);
+		_exit(100);
+	}
+	snprintf(st, sizeof(st), "st-w%d", w);
+	while (now_s() < deadline) {
+		struct library_scan *v;
+		size_t n;
+
+		if (library_search(lib, &(struct library_query){ .station = st }, &v, &n, &eb)) {
+			fprintf(stderr, "searcher %d: %s\n", w, eb.msg);
+			bad++;
+			continue;
+		}
+		for (size_t i = 0; i < n; i++)
+			bad += strcmp(v[i].station, st) != 0;
+		free(v);
+		done++;
+	}
+	library_close(lib);
+	if (write(fd, &done, sizeof(done)) != sizeof(done))
+		bad++;
+	_exit(bad > 99 ? 99 : bad);
+}
+
+static void case_concurrency(void **state)
+{
+	struct fx *f = need(state);
+	const char *env = getenv("LIBRARY_CONC_SECONDS");
+	double secs = env ? atof(env) : CONC_SECONDS_DEFAULT, deadline;
+	int nscans = (int)(secs * CONC_SCANS_PER_S) + 1;
+	struct errbuf eb = { "" };
+	struct library *lib = open_lib(f);	/* created before the workers start */
+	pid_t pid[2 * CONC_WORKERS];
+	int fds[2 * CONC_WORKERS][2], imported = 0, searches = 0, failures = 0, checked = 0;
+	struct library_scan *v;
+	char hex[SHA256_HEX];
+	size_t n;
+
+	for (int w = 0; w < CONC_WORKERS; w++)
+		for (int i = 0; i < nscans; i++) {
+			char name[32], id[32], st[32];
+
+			snprintf(name, sizeof(name), "w%d-%d", w, i);
+			snprintf(id, sizeof(id), "C-%d-%d", w, i);
+			snprintf(st, sizeof(st), "st-w%d", w);
+			make_scan(f->dir, name, id, st, 5000 + w * 100 + i, (unsigned)(w * 1000 + i), 0, hex);
+		}
+	deadline = now_s() + secs;
+	for (int k = 0; k < 2 * CONC_WORKERS; k++) {
+		assert_int_equal(pipe(fds[k]), 0);
+		pid[k] = fork();
+		assert_true(pid[k] >= 0);
+		if (pid[k] == 0) {
+			close(fds[k][0]);
+			if (k < CONC_WORKERS)
+				importer(f, k, nscans, deadline, fds[k][1], -1);
+			else
+				searcher(f, k - CONC_WORKERS, deadline, fds[k][1]);
+		}
+		close(fds[k][1]);
+	}
+	for (int k = 0; k < 2 * CONC_WORKERS; k++) {
+		int st = 0, got = 0;
+
+		assert_int_equal(read(fds[k][0], &got, sizeof(got)), sizeof(got));
+		close(fds[k][0]);
+		assert_int_equal(waitpid(pid[k], &st, 0), pid[k]);
+		assert_true(WIFEXITED(st));
+		failures += WEXITSTATUS(st);
+		if (k < CONC_WORKERS)
+			imported += got;
+		else
+			searches += got;
+	}
+	assert_int_equal(failures, 0);
+	assert_true(imported > 0);
+	assert_true(searches > 0);
+	assert_int_equal(library_search(lib, &(struct library_query){ 0 }, &v, &n, &eb), 0);
+	assert_int_equal(n, (size_t)imported);	/* none lost, none duplicated */
+	for (size_t i = 1; i < n; i++)
+		for (size_t j = 0; j < i; j++)
+			assert_false(!strcmp(v[i].scan_id, v[j].scan_id) && !strcmp(v[i].station, v[j].station));
+	free(v);
+	assert_int_equal(library_verify(lib, NULL, NULL, &checked, &eb), 0);
+	assert_int_equal(checked, imported);
+	assert_int_equal(store_count(f), imported);	/* every file referenced exactly once */
+	library_close(lib);
+	printf("checked [%s]: %d importers + %d searchers for %.0f s: %d scans imported, %d searches, "
+	       "no error, rows = imports, no duplicate, %d files = rows, verify clean\n", bk(f),
+	       CONC_WORKERS, CONC_WORKERS, secs, imported, searches, store_count(f));
+}
+
+#define KILL_ROUNDS   10
+#define KILL_ROUNDS_S "10"
+
+static void case_kill9(void **state)
+{
+	struct fx *f = need(state);
+	struct errbuf eb = { "" };
+	struct library *lib = open_lib(f);
+	struct library_scan *v;
+	int checked = 0, removed = 0, mid = 0;
+	size_t n = 0, before;
+	char hex[SHA256_HEX], seen[256] = "";
+	unsigned seed = (unsigned)getpid();
+
+	library_close(lib);
+	for (int i = 0; i < 60; i++) {
+		char name[32], id[32];
+
+		snprintf(name, sizeof(name), "w0-%d", i);
+		snprintf(id, sizeof(id), "K-%d", i);
+		make_scan(f->dir, name, id, "st-kill", 7000 + i, (unsigned)i, 0, hex);
+	}
+	for (int round = 0; round < KILL_ROUNDS; round++) {
+		int fd[2], st;
+		pid_t p;
+		char r;
+
+		assert_int_equal(pipe(fd), 0);
+		p = fork();
+		assert_true(p >= 0);
+		if (p == 0) {
+			close(fd[0]);
+			importer(f, 0, 60, now_s() + 60, -1, fd[1]);
+		}
+		close(fd[1]);
+		assert_int_equal(read(fd[0], &r, 1), 1);	/* importing from now on */
+		usleep((useconds_t)(rand_r(&seed) % 150000));
+		kill(p, SIGKILL);
+		assert_int_equal(waitpid(p, &st, 0), p);
+		close(fd[0]);
+		mid += WIFSIGNALED(st);
+		lib = open_lib(f);	/* opens cleanly after every kill */
+		assert_int_equal(library_search(lib, &(struct library_query){ 0 }, &v, &n, &eb), 0);
+		free(v);
+		snprintf(seen + strlen(seen), sizeof(seen) - strlen(seen), " %zu", n);
+		library_close(lib);
+	}
+	lib = open_lib(f);
+	assert_int_equal(library_verify(lib, NULL, NULL, &checked, &eb), 0);	/* no row without its file */
+	assert_int_equal(library_search(lib, &(struct library_query){ 0 }, &v, &n, &eb), 0);
+	free(v);
+	before = (size_t)store_count(f);
+	assert_true(before >= n);
+	assert_int_equal(library_gc(lib, 0, &removed, NULL, &eb), 0);
+	assert_int_equal(store_count(f), (int)n);	/* orphans only until gc */
+	assert_true(mid > 0);
+	library_close(lib);
+	printf("checked [%s]: %d of " KILL_ROUNDS_S " imports killed by SIGKILL mid-run (rows after each:%s): "
+	       "opens cleanly, verify clean, %zu files for %zu rows before gc, %d orphan(s) removed\n",
+	       bk(f), mid, seen, before, n, removed);
+}
+
 /* ---- backend-specific bad input ----------------------------------------- */
 
 static void test_sqlite_damaged_file(void **state)
@@ -792,6 +1011,8 @@ int main(void)
 		BOTH(case_sessions_exports),
 		BOTH(case_erasure),
 		BOTH(case_verify_gc),
+		BOTH(case_concurrency),
+		BOTH(case_kill9),
 		cmocka_unit_test_setup_teardown(test_sqlite_damaged_file, setup_sqlite, teardown),
 		cmocka_unit_test(test_pg_server_down),
 	};

@@ -1,0 +1,877 @@
+/* cli_library.c - scanfit library: list, show, search, import, export,
+ * delete (erasure), verify and gc over the scan library (host/library.h). */
+#include <errno.h>
+#include <getopt.h>
+#include <inttypes.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <cjson/cJSON.h>
+
+#include "host/cli.h"
+#include "host/library.h"
+#include "host/library_store.h"
+#include "host/session.h"
+
+#define LIB_CMD "library"
+
+static const char library_usage[] =
+	"SYNOPSIS\n"
+	"    scanfit library [--library WHERE] [--store DIR] [--json] SUBCOMMAND ...\n"
+	"    scanfit library list [--limit N]\n"
+	"    scanfit library show SCAN\n"
+	"    scanfit library search [--subject ID] [--station ID] [--from DATE] [--to DATE]\n"
+	"                           [--max-rms PX] [--limit N]\n"
+	"    scanfit library import [--subject ID] [--fingerprint FP] [--session ROW]\n"
+	"                           [--who NAME] FILE...\n"
+	"    scanfit library export (--subject ID | --scan ROW) --out DIR\n"
+	"    scanfit library delete --subject ID\n"
+	"    scanfit library verify\n"
+	"    scanfit library gc [--min-age SECONDS]\n\n"
+	"DESCRIPTION\n"
+	"    The scan library records every subject, scan, fitting session and export\n"
+	"    and keeps their files. Subjects are pseudonymous ids (1-63 of A-Z a-z 0-9\n"
+	"    . _ -); no name is needed or wanted. The database holds metadata,\n"
+	"    provenance and SHA-256 hashes; the files themselves live in a\n"
+	"    content-addressed directory, each named by its SHA-256.\n\n"
+	"    list      scans, newest first: row, time, subject, station, scan id,\n"
+	"              number of fits and the best overall residual (px)\n"
+	"    show      one scan (by its library row) with its sessions and exports\n"
+	"    search    scans by subject, station, time range and fit quality\n"
+	"              (--max-rms: the best fit's overall residual at most PX)\n"
+	"    import    adds files: a texture (PPM/PNG/...) with the station's metadata\n"
+	"              beside it (same name, .json) is a scan of --subject; a session\n"
+	"              file (scanfit fit --out) is a session of the scan whose texture it\n"
+	"              used; a model (glb, gltf, obj, ply, stl, ...) is an export of\n"
+	"              --session ROW or of the session imported just before it. A scan\n"
+	"              metadata JSON whose texture is also named is taken with it. A\n"
+	"              texture that is the station's raw file must have the SHA-256 its\n"
+	"              metadata says. Files already in the library are skipped.\n"
+	"              'scanfit download' output imports as: scanfit library import\n"
+	"              --subject ID SCAN.png\n"
+	"    export    copies a subject's (or one scan's) files out of the library into\n"
+	"              DIR with a manifest.json of every record (a subject's access\n"
+	"              request, or moving data to another site)\n"
+	"    delete    ERASURE (a subject asks to be forgotten): removes the subject,\n"
+	"              all its scans, sessions and exports in one transaction, then\n"
+	"              every file no other record uses, then scrubs the database files\n"
+	"              (SQLite: deleted content zeroed, the WAL checkpointed and\n"
+	"              truncated; PostgreSQL: rows deleted and VACUUMed). Reports what\n"
+	"              it removed and lists the station's own copies (station and scan\n"
+	"              id) so they can be deleted on the station too. Not reversible.\n"
+	"    verify    re-hashes every file the library references and names each\n"
+	"              missing or altered one (exit status 1 if any)\n"
+	"    gc        removes files nothing references (left by an interrupted import\n"
+	"              or an interrupted erasure), older than --min-age (default 3600 s,\n"
+	"              so that an import in progress keeps its file)\n\n"
+	"OPTIONS\n"
+	"    --library WHERE   the library: a SQLite file path, or postgresql://...\n"
+	"                      (a libpq URI), or pg:CONNINFO (pg: alone = the standard\n"
+	"                      PG* environment). Default: $" LIBRARY_ENV ", else PostgreSQL\n"
+	"                      when PGHOST or PGDATABASE is set, else\n"
+	"                      $XDG_DATA_HOME/scanfit/" LIBRARY_DB_NAME " (~/.local/share/...)\n"
+	"    --store DIR       the file store. Default: '" LIBRARY_STORE_NAME "' beside the SQLite file;\n"
+	"                      for PostgreSQL $" LIBRARY_STORE_ENV " (a directory every host\n"
+	"                      of the site mounts; required)\n"
+	"    --json            machine-readable output on stdout\n"
+	"    --subject ID      the subject's pseudonymous id\n"
+	"    --station ID      the station (board) id of the scan metadata\n"
+	"    --from DATE, --to DATE\n"
+	"                      YYYY-MM-DD, YYYY-MM-DDTHH:MM:SSZ or unix seconds (UTC);\n"
+	"                      a --to date alone means the end of that day\n"
+	"    --max-rms PX      best fit residual at most PX pixels\n"
+	"    --limit N         at most N scans\n"
+	"    --scan ROW        a scan's library row (list shows it)\n"
+	"    --session ROW     the session an imported export was made from\n"
+	"    --fingerprint FP  the station's key fingerprint, recorded with its scans\n"
+	"    --who NAME        who fitted an imported session (default $USER)\n"
+	"    --out DIR         export: the directory to write (created)\n"
+	"    --min-age S       gc: keep unreferenced files younger than S seconds\n\n"
+	"EXIT STATUS\n"
+	"    0 done; 1 database trouble (damaged file, server down, newer schema) or\n"
+	"    verify found problems; 2 usage; 3 a bad input file or unknown subject,\n"
+	"    scan or session; 8 an output cannot be written.\n\n"
+	"EXAMPLES\n"
+	"    scanfit library import --subject P-0042 20261214T044012Z-0001.png\n"
+	"    scanfit library import fit.session.json head.glb\n"
+	"    scanfit library search --subject P-0042 --from 2026-12-01 --max-rms 2\n"
+	"    scanfit library --library postgresql:///scans --store /srv/scans list --json\n"
+	"    scanfit library delete --subject P-0042\n";
+
+struct lib_opts {
+	const char *where, *store, *subject, *station, *fingerprint, *who, *out;
+	int json;
+	int64_t from, to, limit, scan, session, min_age;
+	double max_rms;
+};
+
+static int lib_fail(int rc, const struct errbuf *eb)
+{
+	int code = rc == -EINVAL || rc == -ENOENT || rc == -EEXIST ? CLI_EXIT_INPUT : CLI_EXIT_FAIL;
+
+	return cli_error(LIB_CMD, code, "%s", eb->msg);
+}
+
+static struct library *lib_open(const struct lib_opts *o, int *code)
+{
+	struct errbuf eb = { "" };
+	struct library *lib = library_open(o->where, o->store, &eb);
+
+	if (!lib)
+		*code = cli_error(LIB_CMD, CLI_EXIT_FAIL, "%s", eb.msg);
+	return lib;
+}
+
+/* YYYY-MM-DD[THH:MM:SS[Z]] or unix seconds; end_of_day for a bare --to date. */
+static int parse_time(const char *s, int end_of_day, int64_t *out)
+{
+	struct tm tm = { 0 };
+	char *e;
+	long long v = strtoll(s, &e, 10);
+
+	if (*s && !*e) {
+		*out = v;
+		return 0;
+	}
+	e = strptime(s, "%Y-%m-%d", &tm);
+	if (!e)
+		return -EINVAL;
+	if (*e == 'T' || *e == ' ') {
+		e = strptime(e + 1, "%H:%M:%S", &tm);
+		if (!e)
+			return -EINVAL;
+		if (*e == 'Z')
+			e++;
+		end_of_day = 0;
+	}
+	if (*e)
+		return -EINVAL;
+	*out = (int64_t)timegm(&tm) + (end_of_day ? 86399 : 0);
+	return 0;
+}
+
+static void fmt_time(int64_t t, char buf[32])
+{
+	time_t tt = (time_t)t;
+	struct tm tm;
+
+	gmtime_r(&tt, &tm);
+	strftime(buf, 32, "%Y-%m-%dT%H:%M:%SZ", &tm);
+}
+
+static cJSON *scan_json(const struct library_scan *s)
+{
+	cJSON *o = cJSON_CreateObject();
+	char t[32];
+
+	fmt_time(s->time_unix, t);
+	cJSON_AddNumberToObject(o, "row", (double)s->id);
+	cJSON_AddStringToObject(o, "subject", s->subject);
+	cJSON_AddStringToObject(o, "station", s->station);
+	cJSON_AddStringToObject(o, "fingerprint", s->fingerprint);
+	cJSON_AddStringToObject(o, "scan_id", s->scan_id);
+	cJSON_AddNumberToObject(o, "time_unix", (double)s->time_unix);
+	cJSON_AddStringToObject(o, "time", t);
+	cJSON_AddNumberToObject(o, "calibration_version", s->calibration_version);
+	cJSON_AddStringToObject(o, "texture_sha256", s->texture_hash);
+	cJSON_AddNumberToObject(o, "texture_bytes", (double)s->texture_bytes);
+	cJSON_AddNumberToObject(o, "imported_unix", (double)s->imported);
+	cJSON_AddNumberToObject(o, "sessions", s->nsessions);
+	if (isnan(s->best_rms_px))
+		cJSON_AddNullToObject(o, "best_rms_px");
+	else
+		cJSON_AddNumberToObject(o, "best_rms_px", s->best_rms_px);
+	return o;
+}
+
+static void print_json(cJSON *j)
+{
+	char *s = cJSON_Print(j);
+
+	if (s)
+		printf("%s\n", s);
+	free(s);
+	cJSON_Delete(j);
+}
+
+static int print_scans(const struct lib_opts *o, const struct library_scan *v, size_t n)
+{
+	if (o->json) {
+		cJSON *a = cJSON_CreateArray();
+
+		for (size_t i = 0; i < n; i++)
+			cJSON_AddItemToArray(a, scan_json(&v[i]));
+		print_json(a);
+		return CLI_EXIT_OK;
+	}
+	printf("%6s  %-20s  %-16s  %-16s  %-24s  %4s  %8s\n", "ROW", "TIME (UTC)", "SUBJECT",
+	       "STATION", "SCAN ID", "FITS", "BEST RMS");
+	for (size_t i = 0; i < n; i++) {
+		char t[32], rms[16];
+
+		fmt_time(v[i].time_unix, t);
+		if (isnan(v[i].best_rms_px))
+			snprintf(rms, sizeof(rms), "-");
+		else
+			snprintf(rms, sizeof(rms), "%.2f px", v[i].best_rms_px);
+		printf("%6" PRId64 "  %-20s  %-16s  %-16s  %-24s  %4d  %8s\n", v[i].id, t, v[i].subject,
+		       v[i].station, v[i].scan_id, v[i].nsessions, rms);
+	}
+	fprintf(stderr, "%zu scan%s\n", n, n == 1 ? "" : "s");
+	return CLI_EXIT_OK;
+}
+
+static int cmd_search(struct library *lib, const struct lib_opts *o)
+{
+	struct library_query qr = { .subject = o->subject, .station = o->station, .from = o->from,
+				    .to = o->to, .max_rms_px = o->max_rms, .limit = o->limit };
+	struct errbuf eb = { "" };
+	struct library_scan *v;
+	size_t n;
+	int rc = library_search(lib, &qr, &v, &n, &eb);
+
+	if (rc)
+		return lib_fail(rc, &eb);
+	rc = print_scans(o, v, n);
+	free(v);
+	return rc;
+}
+
+static int cmd_show(struct library *lib, const struct lib_opts *o, const char *arg)
+{
+	struct errbuf eb = { "" };
+	struct library_scan s;
+	struct library_session *ss = NULL;
+	size_t ns = 0;
+	char *e, path[4096], t[32];
+	int64_t id = strtoll(arg, &e, 10);
+	cJSON *j, *ja;
+	int rc;
+
+	if (*e || id <= 0)
+		return cli_usage_error(LIB_CMD, "show: '%s' is not a scan row (see 'list')", arg);
+	if ((rc = library_scan_get(lib, id, &s, &eb)) || (rc = library_sessions(lib, id, &ss, &ns, &eb)))
+		return lib_fail(rc, &eb);
+	store_path(library_store_dir(lib), s.texture_hash, path, sizeof(path));
+	j = scan_json(&s);
+	cJSON_AddStringToObject(j, "texture_file", path);
+	ja = cJSON_AddArrayToObject(j, "session_list");
+	for (size_t i = 0; i < ns; i++) {
+		cJSON *x = cJSON_CreateObject(), *xa;
+		struct library_export *xs = NULL;
+		size_t nx = 0;
+
+		cJSON_AddItemToArray(ja, x);
+		cJSON_AddNumberToObject(x, "row", (double)ss[i].id);
+		cJSON_AddStringToObject(x, "sha256", ss[i].hash);
+		if (isnan(ss[i].rms_px))
+			cJSON_AddNullToObject(x, "rms_px");
+		else
+			cJSON_AddNumberToObject(x, "rms_px", ss[i].rms_px);
+		cJSON_AddStringToObject(x, "who", ss[i].who);
+		cJSON_AddNumberToObject(x, "created_unix", (double)ss[i].created);
+		cJSON_AddItemToObject(x, "inputs", cJSON_Parse(ss[i].inputs));
+		cJSON_AddItemToObject(x, "report", cJSON_Parse(ss[i].report));
+		xa = cJSON_AddArrayToObject(x, "exports");
+		if ((rc = library_exports(lib, ss[i].id, &xs, &nx, &eb))) {
+			cJSON_Delete(j);
+			library_sessions_free(ss, ns);
+			return lib_fail(rc, &eb);
+		}
+		for (size_t k = 0; k < nx; k++) {
+			cJSON *y = cJSON_CreateObject();
+
+			cJSON_AddItemToArray(xa, y);
+			cJSON_AddNumberToObject(y, "row", (double)xs[k].id);
+			cJSON_AddStringToObject(y, "format", xs[k].format);
+			cJSON_AddStringToObject(y, "sha256", xs[k].hash);
+			cJSON_AddNumberToObject(y, "bytes", (double)xs[k].bytes);
+			cJSON_AddNumberToObject(y, "created_unix", (double)xs[k].created);
+		}
+		free(xs);
+	}
+	library_sessions_free(ss, ns);
+	if (o->json) {
+		print_json(j);
+		return CLI_EXIT_OK;
+	}
+	fmt_time(s.time_unix, t);
+	printf("scan %" PRId64 ": subject %s, station %s%s%s, scan id %s\n", s.id, s.subject,
+	       s.station, s.fingerprint[0] ? " fingerprint " : "", s.fingerprint, s.scan_id);
+	printf("  time:         %s\n  calibration:  version %u\n", t, s.calibration_version);
+	printf("  texture:      %s (%" PRIu64 " bytes)\n                %s\n", s.texture_hash,
+	       s.texture_bytes, path);
+	cJSON_ArrayForEach(ja, cJSON_GetObjectItem(j, "session_list")) {
+		cJSON *r = cJSON_GetObjectItem(ja, "rms_px"), *y;
+
+		char rms[32] = "no fit";
+
+		if (cJSON_IsNumber(r))
+			snprintf(rms, sizeof(rms), "overall residual %.3f px", r->valuedouble);
+		printf("  session %d: %s, by %s\n              %s\n",
+		       cJSON_GetObjectItem(ja, "row")->valueint, rms,
+		       cJSON_GetObjectItem(ja, "who")->valuestring,
+		       cJSON_GetObjectItem(ja, "sha256")->valuestring);
+		cJSON_ArrayForEach(y, cJSON_GetObjectItem(ja, "exports"))
+			printf("    export %d: %s %s (%.0f bytes)\n", cJSON_GetObjectItem(y, "row")->valueint,
+			       cJSON_GetObjectItem(y, "format")->valuestring,
+			       cJSON_GetObjectItem(y, "sha256")->valuestring,
+			       cJSON_GetObjectItem(y, "bytes")->valuedouble);
+	}
+	cJSON_Delete(j);
+	return CLI_EXIT_OK;
+}
+
+/* ---- import ------------------------------------------------------------- */
+
+enum kind { K_SCAN, K_META, K_SESSION, K_EXPORT, K_UNKNOWN };
+
+static const char *ext_of(const char *p)
+{
+	const char *d = strrchr(p, '.'), *s = strrchr(p, '/');
+
+	return d && (!s || d > s) ? d + 1 : "";
+}
+
+static int in_list(const char *e, const char *const *l)
+{
+	for (int i = 0; l[i]; i++)
+		if (!strcasecmp(e, l[i]))
+			return 1;
+	return 0;
+}
+
+static enum kind kind_of(const char *path)
+{
+	static const char *const tex[] = { "ppm", "png", "jpg", "jpeg", "tif", "tiff", "exr", "bmp",
+					   NULL };
+	static const char *const mod[] = { "glb", "gltf", "obj", "ply", "stl", "fbx", "dae", "3ds",
+					   "txt", "mesh", NULL };
+	const char *e = ext_of(path);
+
+	if (in_list(e, tex))
+		return K_SCAN;
+	if (in_list(e, mod))
+		return K_EXPORT;
+	if (!strcasecmp(e, "json")) {
+		char buf[4096];
+		FILE *f = fopen(path, "rb");
+		size_t n = f ? fread(buf, 1, sizeof(buf) - 1, f) : 0;
+
+		if (f)
+			fclose(f);
+		buf[n] = '\0';
+		return strstr(buf, "\"" SESSION_FORMAT_NAME "\"") ? K_SESSION : K_META;
+	}
+	return K_UNKNOWN;
+}
+
+static size_t stem_len(const char *p)
+{
+	const char *e = ext_of(p);
+
+	return *e ? (size_t)(e - 1 - p) : strlen(p);
+}
+
+/* The texture beside a metadata file: the same name with .ppm / .png. */
+static int texture_for_meta(const char *meta, char *out, size_t n)
+{
+	static const char *const exts[] = { "ppm", "png", "tif", "jpg", NULL };
+
+	for (int i = 0; exts[i]; i++) {
+		snprintf(out, n, "%.*s.%s", (int)stem_len(meta), meta, exts[i]);
+		if (access(out, R_OK) == 0)
+			return 0;
+	}
+	return -ENOENT;
+}
+
+static void json_add(cJSON *a, const char *file, const char *kind, int64_t row, const char *status)
+{
+	cJSON *o = cJSON_CreateObject();
+
+	cJSON_AddStringToObject(o, "file", file);
+	cJSON_AddStringToObject(o, "kind", kind);
+	cJSON_AddNumberToObject(o, "row", (double)row);
+	cJSON_AddStringToObject(o, "status", status);
+	cJSON_AddItemToArray(a, o);
+}
+
+static int cmd_import(struct library *lib, const struct lib_opts *o, int n, char **files)
+{
+	cJSON *out = cJSON_CreateArray();
+	int64_t session = o->session;
+	int code = CLI_EXIT_OK, imported = 0, skipped = 0;
+
+	if (n == 0) {
+		cJSON_Delete(out);
+		return cli_usage_error(LIB_CMD, "import: name at least one FILE");
+	}
+	for (int i = 0; i < n; i++) {
+		const char *f = files[i], *kname = "?";
+		char tex[4096];
+		struct errbuf eb = { "" };
+		enum kind k = kind_of(f);
+		int64_t row = 0;
+		int rc = 0, taken = 0;
+
+		switch (k) {
+		case K_META:	/* taken with its texture when that is named too */
+			for (int j = 0; j < n; j++)
+				taken |= kind_of(files[j]) == K_SCAN && stem_len(files[j]) == stem_len(f) &&
+					 !strncmp(files[j], f, stem_len(f));
+			if (taken)
+				continue;
+			if (texture_for_meta(f, tex, sizeof(tex)) < 0) {
+				rc = errbuf_set(&eb, -ENOENT, "%s: scan metadata without its texture beside "
+						"it (.ppm or .png of the same name)", f);
+				break;
+			}
+			/* fall through */
+		case K_SCAN:
+			kname = "scan";
+			if (!o->subject) {
+				cJSON_Delete(out);
+				return cli_usage_error(LIB_CMD, "import: %s is a scan: give --subject ID "
+						       "(the subject's pseudonymous id)", f);
+			}
+			rc = library_import_scan(lib, k == K_META ? tex : f, k == K_META ? f : NULL,
+						 o->subject, o->fingerprint, &row, &eb);
+			break;
+		case K_SESSION:
+			kname = "session";
+			rc = library_import_session(lib, f, o->who, &row, &eb);
+			if (rc == 0 || rc == -EEXIST)
+				session = row;
+			break;
+		case K_EXPORT:
+			kname = "export";
+			if (!session) {
+				rc = errbuf_set(&eb, -EINVAL, "%s: an export needs --session ROW (or a "
+						"session file before it)", f);
+				break;
+			}
+			rc = library_import_export(lib, f, session, &row, &eb);
+			break;
+		case K_UNKNOWN:
+			rc = errbuf_set(&eb, -EINVAL, "%s: not a texture, scan metadata, session or model "
+					"file (by its extension)", f);
+			break;
+		}
+		if (rc == -EEXIST) {
+			skipped++;
+			if (!o->json)
+				printf("skipped %s: %s\n", f, eb.msg);
+			json_add(out, f, kname, row, "exists");
+		} else if (rc < 0) {
+			code = lib_fail(rc, &eb);
+			json_add(out, f, kname, 0, "error");
+			if (rc != -EINVAL && rc != -ENOENT)
+				break;	/* database trouble: stop */
+		} else {
+			imported++;
+			if (!o->json)
+				printf("imported %s as %s %" PRId64 "\n", f, kname, row);
+			json_add(out, f, kname, row, "imported");
+		}
+	}
+	if (o->json)
+		print_json(out);
+	else
+		cJSON_Delete(out);
+	if (cli_verbosity > 0)
+		fprintf(stderr, "%d imported, %d already in the library\n", imported, skipped);
+	return code;
+}
+
+/* ---- export (copy out) --------------------------------------------------- */
+
+static const char *texture_ext(const char *path)
+{
+	unsigned char m[4] = { 0 };
+	FILE *f = fopen(path, "rb");
+
+	if (f) {
+		if (fread(m, 1, 4, f) != 4)
+			m[0] = 0;
+		fclose(f);
+	}
+	if (m[0] == 'P' && m[1] == '6')
+		return "ppm";
+	if (m[0] == 0x89 && m[1] == 'P' && m[2] == 'N' && m[3] == 'G')
+		return "png";
+	if (m[0] == 0xff && m[1] == 0xd8)
+		return "jpg";
+	return "bin";
+}
+
+static int copy_out(struct library *lib, const char *dir, const char *hash, const char *ext,
+		    cJSON *rec, struct errbuf *eb)
+{
+	char dst[4096], name[128];
+
+	snprintf(name, sizeof(name), "%s.%s", hash, ext);
+	snprintf(dst, sizeof(dst), "%s/%s", dir, name);
+	cJSON_AddStringToObject(rec, "file", name);
+	return library_file_copy(lib, hash, dst, eb);
+}
+
+static int cmd_export(struct library *lib, const struct lib_opts *o)
+{
+	struct library_query qr = { .subject = o->subject };
+	struct errbuf eb = { "" };
+	struct library_scan *v = NULL, one;
+	char path[4096];
+	size_t n = 0;
+	cJSON *man, *scans;
+	int rc, files = 0;
+	char *txt;
+	FILE *f;
+
+	if (!o->out || (!o->subject == !o->scan))
+		return cli_usage_error(LIB_CMD, "export: give --out DIR and one of --subject ID, --scan ROW");
+	if (o->scan) {
+		if ((rc = library_scan_get(lib, o->scan, &one, &eb)))
+			return lib_fail(rc, &eb);
+		v = malloc(sizeof(*v));
+		if (!v)
+			return cli_error(LIB_CMD, CLI_EXIT_FAIL, "out of memory");
+		v[0] = one;
+		n = 1;
+	} else if ((rc = library_search(lib, &qr, &v, &n, &eb))) {
+		return lib_fail(rc, &eb);
+	}
+	if (n == 0) {
+		free(v);
+		return cli_error(LIB_CMD, CLI_EXIT_INPUT, "no scans of subject '%s' in the library",
+				 o->subject);
+	}
+	if (mkdir(o->out, 0700) < 0 && errno != EEXIST) {
+		free(v);
+		return cli_error(LIB_CMD, CLI_EXIT_OUTPUT, "%s: %s", o->out, strerror(errno));
+	}
+	man = cJSON_CreateObject();
+	cJSON_AddStringToObject(man, "format", "scanfit-library-export");
+	cJSON_AddNumberToObject(man, "version", 1);
+	if (o->subject)
+		cJSON_AddStringToObject(man, "subject", o->subject);
+	scans = cJSON_AddArrayToObject(man, "scans");
+	rc = 0;
+	for (size_t i = 0; i < n && !rc; i++) {
+		cJSON *sj = scan_json(&v[i]), *sa;
+		struct library_session *ss = NULL;
+		size_t ns = 0;
+
+		cJSON_AddItemToArray(scans, sj);
+		store_path(library_store_dir(lib), v[i].texture_hash, path, sizeof(path));
+		rc = copy_out(lib, o->out, v[i].texture_hash, texture_ext(path), sj, &eb);
+		files += !rc;
+		if (!rc)
+			rc = library_sessions(lib, v[i].id, &ss, &ns, &eb);
+		sa = cJSON_AddArrayToObject(sj, "session_list");
+		for (size_t k = 0; k < ns && !rc; k++) {
+			cJSON *x = cJSON_CreateObject(), *xa;
+			struct library_export *xs = NULL;
+			size_t nx = 0;
+
+			cJSON_AddItemToArray(sa, x);
+			cJSON_AddNumberToObject(x, "row", (double)ss[k].id);
+			cJSON_AddStringToObject(x, "who", ss[k].who);
+			cJSON_AddNumberToObject(x, "created_unix", (double)ss[k].created);
+			cJSON_AddItemToObject(x, "inputs", cJSON_Parse(ss[k].inputs));
+			cJSON_AddItemToObject(x, "report", cJSON_Parse(ss[k].report));
+			rc = copy_out(lib, o->out, ss[k].hash, "session.json", x, &eb);
+			files += !rc;
+			if (!rc)
+				rc = library_exports(lib, ss[k].id, &xs, &nx, &eb);
+			xa = cJSON_AddArrayToObject(x, "exports");
+			for (size_t m = 0; m < nx && !rc; m++) {
+				cJSON *y = cJSON_CreateObject();
+
+				cJSON_AddItemToArray(xa, y);
+				cJSON_AddStringToObject(y, "format", xs[m].format);
+				cJSON_AddNumberToObject(y, "bytes", (double)xs[m].bytes);
+				rc = copy_out(lib, o->out, xs[m].hash, xs[m].format, y, &eb);
+				files += !rc;
+			}
+			free(xs);
+		}
+		library_sessions_free(ss, ns);
+	}
+	free(v);
+	if (rc) {
+		cJSON_Delete(man);
+		return cli_error(LIB_CMD, CLI_EXIT_OUTPUT, "%s", eb.msg);
+	}
+	txt = cJSON_Print(man);
+	cJSON_Delete(man);
+	snprintf(path, sizeof(path), "%s/manifest.json", o->out);
+	f = txt ? fopen(path, "w") : NULL;
+	if (!f || fputs(txt, f) < 0 || fclose(f) != 0) {
+		free(txt);
+		return cli_error(LIB_CMD, CLI_EXIT_OUTPUT, "%s: cannot write", path);
+	}
+	free(txt);
+	if (o->json)
+		printf("{\"out\": \"%s\", \"scans\": %zu, \"files\": %d}\n", o->out, n, files);
+	else
+		printf("exported %zu scan%s, %d files and manifest.json to %s\n", n, n == 1 ? "" : "s",
+		       files, o->out);
+	return CLI_EXIT_OK;
+}
+
+/* ---- delete, verify, gc -------------------------------------------------- */
+
+static int cmd_delete(struct library *lib, const struct lib_opts *o)
+{
+	struct library_erasure rep;
+	struct errbuf eb = { "" };
+	int rc;
+
+	if (!o->subject)
+		return cli_usage_error(LIB_CMD, "delete: give --subject ID");
+	rc = library_delete_subject(lib, o->subject, &rep, &eb);
+	if (rc == -ENOENT || (rc < 0 && !rep.scans && !rep.files_removed)) {
+		library_erasure_free(&rep);
+		return lib_fail(rc, &eb);
+	}
+	if (o->json) {
+		cJSON *j = cJSON_CreateObject(), *a;
+
+		cJSON_AddStringToObject(j, "subject", o->subject);
+		cJSON_AddNumberToObject(j, "scans", rep.scans);
+		cJSON_AddNumberToObject(j, "sessions", rep.sessions);
+		cJSON_AddNumberToObject(j, "exports", rep.exports);
+		cJSON_AddNumberToObject(j, "files_removed", rep.files_removed);
+		cJSON_AddNumberToObject(j, "bytes_removed", (double)rep.bytes_removed);
+		cJSON_AddStringToObject(j, "database", rep.scrub);
+		cJSON_AddBoolToObject(j, "scrubbed", rc == 0);
+		a = cJSON_AddArrayToObject(j, "station_copies");
+		for (int i = 0; i < rep.nstation_copies; i++) {
+			cJSON *x = cJSON_CreateObject();
+			char *sp = strchr(rep.station_copies[i], ' ');
+
+			cJSON_AddStringToObject(x, "scan_id", sp ? sp + 1 : "");
+			if (sp)
+				*sp = '\0';
+			cJSON_AddStringToObject(x, "station", rep.station_copies[i]);
+			cJSON_AddItemToArray(a, x);
+		}
+		print_json(j);
+	} else {
+		printf("erased subject %s: %d scan%s, %d session%s, %d export%s; %d file%s removed "
+		       "(%" PRIu64 " bytes)\n", o->subject, rep.scans, rep.scans == 1 ? "" : "s",
+		       rep.sessions, rep.sessions == 1 ? "" : "s", rep.exports,
+		       rep.exports == 1 ? "" : "s", rep.files_removed, rep.files_removed == 1 ? "" : "s",
+		       rep.bytes_removed);
+		printf("database: %s\n", rep.scrub);
+		if (rep.nstation_copies) {
+			printf("the stations still hold their own copies; delete them there too:\n");
+			for (int i = 0; i < rep.nstation_copies; i++)
+				printf("  station %s\n", rep.station_copies[i]);
+		}
+	}
+	library_erasure_free(&rep);
+	if (rc < 0)
+		return cli_error(LIB_CMD, CLI_EXIT_FAIL, "the rows are deleted but: %s", eb.msg);
+	return CLI_EXIT_OK;
+}
+
+struct verify_out {
+	const struct lib_opts *o;
+	cJSON *a;
+};
+
+static void verify_problem(const char *hash, const char *what, const char *kind, void *ctx)
+{
+	struct verify_out *v = ctx;
+
+	if (v->o->json) {
+		cJSON *x = cJSON_CreateObject();
+
+		cJSON_AddStringToObject(x, "sha256", hash);
+		cJSON_AddStringToObject(x, "kind", kind);
+		cJSON_AddStringToObject(x, "problem", what);
+		cJSON_AddItemToArray(v->a, x);
+	} else {
+		printf("%s %s %s\n", what, kind, hash);
+	}
+}
+
+static int cmd_verify(struct library *lib, const struct lib_opts *o)
+{
+	struct verify_out v = { o, cJSON_CreateArray() };
+	struct errbuf eb = { "" };
+	int checked = 0, bad = library_verify(lib, verify_problem, &v, &checked, &eb);
+
+	if (bad < 0) {
+		cJSON_Delete(v.a);
+		return lib_fail(bad, &eb);
+	}
+	if (o->json) {
+		cJSON *j = cJSON_CreateObject();
+
+		cJSON_AddNumberToObject(j, "checked", checked);
+		cJSON_AddItemToObject(j, "problems", v.a);
+		print_json(j);
+	} else {
+		cJSON_Delete(v.a);
+		printf("verified %d file%s: %s\n", checked, checked == 1 ? "" : "s",
+		       bad ? "problems above" : "all present and intact");
+	}
+	if (bad)
+		return cli_error(LIB_CMD, CLI_EXIT_FAIL, "%d file%s missing or altered", bad,
+				 bad == 1 ? "" : "s");
+	return CLI_EXIT_OK;
+}
+
+static int cmd_gc(struct library *lib, const struct lib_opts *o)
+{
+	struct errbuf eb = { "" };
+	uint64_t bytes = 0;
+	int removed = 0, rc = library_gc(lib, o->min_age, &removed, &bytes, &eb);
+
+	if (rc)
+		return lib_fail(rc, &eb);
+	if (o->json)
+		printf("{\"removed\": %d, \"bytes\": %" PRIu64 "}\n", removed, bytes);
+	else
+		printf("removed %d unreferenced file%s (%" PRIu64 " bytes)\n", removed,
+		       removed == 1 ? "" : "s", bytes);
+	return CLI_EXIT_OK;
+}
+
+/* ---- dispatch ------------------------------------------------------------ */
+
+static int parse_i64(const char *opt, const char *s, int64_t *out)
+{
+	char *e;
+	long long v = strtoll(s, &e, 10);
+
+	if (!*s || *e || v < 0)
+		return cli_usage_error(LIB_CMD, "%s: '%s' is not a non-negative integer", opt, s);
+	*out = v;
+	return 0;
+}
+
+static int library_run(int argc, char **argv)
+{
+	enum { O_LIB = 256, O_STORE, O_JSON, O_SUBJ, O_STATION, O_FROM, O_TO, O_RMS, O_LIMIT,
+	       O_SCAN, O_SESSION, O_FP, O_WHO, O_OUT, O_AGE };
+	static const struct option opts[] = {
+		{ "library", required_argument, NULL, O_LIB },
+		{ "store", required_argument, NULL, O_STORE },
+		{ "json", no_argument, NULL, O_JSON },
+		{ "subject", required_argument, NULL, O_SUBJ },
+		{ "station", required_argument, NULL, O_STATION },
+		{ "from", required_argument, NULL, O_FROM },
+		{ "to", required_argument, NULL, O_TO },
+		{ "max-rms", required_argument, NULL, O_RMS },
+		{ "limit", required_argument, NULL, O_LIMIT },
+		{ "scan", required_argument, NULL, O_SCAN },
+		{ "session", required_argument, NULL, O_SESSION },
+		{ "fingerprint", required_argument, NULL, O_FP },
+		{ "who", required_argument, NULL, O_WHO },
+		{ "out", required_argument, NULL, O_OUT },
+		{ "min-age", required_argument, NULL, O_AGE },
+		{ 0 }
+	};
+	struct lib_opts o = { .min_age = 3600 };
+	const char *sub;
+	struct library *lib;
+	int c, code = 0;
+	char *e;
+
+	while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+		switch (c) {
+		case O_LIB: o.where = optarg; break;
+		case O_STORE: o.store = optarg; break;
+		case O_JSON: o.json = 1; break;
+		case O_SUBJ: o.subject = optarg; break;
+		case O_STATION: o.station = optarg; break;
+		case O_FP: o.fingerprint = optarg; break;
+		case O_WHO: o.who = optarg; break;
+		case O_OUT: o.out = optarg; break;
+		case O_FROM:
+		case O_TO:
+			if (parse_time(optarg, c == O_TO, c == O_FROM ? &o.from : &o.to) < 0)
+				return cli_usage_error(LIB_CMD, "--%s: '%s' is not YYYY-MM-DD, "
+						       "YYYY-MM-DDTHH:MM:SSZ or unix seconds",
+						       c == O_FROM ? "from" : "to", optarg);
+			break;
+		case O_RMS:
+			o.max_rms = strtod(optarg, &e);
+			if (*e || !(o.max_rms > 0) || !isfinite(o.max_rms))
+				return cli_usage_error(LIB_CMD, "--max-rms: '%s' is not a positive number "
+						       "of pixels", optarg);
+			break;
+		case O_LIMIT:
+			if ((code = parse_i64("--limit", optarg, &o.limit)))
+				return code;
+			break;
+		case O_SCAN:
+			if ((code = parse_i64("--scan", optarg, &o.scan)))
+				return code;
+			break;
+		case O_SESSION:
+			if ((code = parse_i64("--session", optarg, &o.session)))
+				return code;
+			break;
+		case O_AGE:
+			if ((code = parse_i64("--min-age", optarg, &o.min_age)))
+				return code;
+			break;
+		default:
+			return cli_usage_error(LIB_CMD, "bad option");
+		}
+	}
+	if (optind >= argc)
+		return cli_usage_error(LIB_CMD, "no subcommand (list, show, search, import, export, "
+				       "delete, verify, gc)");
+	sub = argv[optind++];
+	if (strcmp(sub, "list") && strcmp(sub, "show") && strcmp(sub, "search") &&
+	    strcmp(sub, "import") && strcmp(sub, "export") && strcmp(sub, "delete") &&
+	    strcmp(sub, "verify") && strcmp(sub, "gc"))
+		return cli_usage_error(LIB_CMD, "unknown subcommand '%s'", sub);
+	if (strcmp(sub, "import") && strcmp(sub, "show") && optind < argc)
+		return cli_usage_error(LIB_CMD, "%s: unexpected argument '%s'", sub, argv[optind]);
+	if (!strcmp(sub, "show") && optind + 1 != argc)
+		return cli_usage_error(LIB_CMD, "show: give one SCAN row");
+	lib = lib_open(&o, &code);
+	if (!lib)
+		return code;
+	if (!strcmp(sub, "list")) {
+		struct lib_opts all = o;
+
+		all.subject = all.station = NULL;
+		all.from = all.to = 0;
+		all.max_rms = 0;
+		code = cmd_search(lib, &all);
+	} else if (!strcmp(sub, "search")) {
+		code = cmd_search(lib, &o);
+	} else if (!strcmp(sub, "show")) {
+		code = cmd_show(lib, &o, argv[optind]);
+	} else if (!strcmp(sub, "import")) {
+		code = cmd_import(lib, &o, argc - optind, argv + optind);
+	} else if (!strcmp(sub, "export")) {
+		code = cmd_export(lib, &o);
+	} else if (!strcmp(sub, "delete")) {
+		code = cmd_delete(lib, &o);
+	} else if (!strcmp(sub, "verify")) {
+		code = cmd_verify(lib, &o);
+	} else {
+		code = cmd_gc(lib, &o);
+	}
+	library_close(lib);
+	return code;
+}
+
+CLI_COMMAND(library, .name = "library", .run = library_run,
+	    .summary = "the scan library: list, search, import, export, erase, verify",
+	    .usage = library_usage, .order = 70)
