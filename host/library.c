@@ -49,20 +49,30 @@ static const char Q_SCAN_INS[] =
 static const char Q_SCAN_FIND[] = "SELECT id FROM scans WHERE station = $1 AND scan_id = $2";
 static const char Q_SCAN_BY_TEXTURE[] =
 	"SELECT id FROM scans WHERE texture_hash = $1 ORDER BY id LIMIT 1";
-static const char Q_SEARCH[] =
-	"SELECT sc.id, su.code, sc.station, sc.fingerprint, sc.scan_id, sc.time_unix,"
-	" sc.calibration_version, sc.texture_hash, sc.texture_bytes, sc.imported,"
-	" (SELECT count(*) FROM sessions se WHERE se.scan = sc.id),"
-	" (SELECT min(se.rms_px) FROM sessions se WHERE se.scan = sc.id)"
-	" FROM scans sc JOIN subjects su ON su.id = sc.subject"
-	" WHERE (CAST($1 AS TEXT) IS NULL OR su.code = CAST($1 AS TEXT))"
-	" AND (CAST($2 AS TEXT) IS NULL OR sc.station = CAST($2 AS TEXT))"
-	" AND (CAST($3 AS BIGINT) IS NULL OR sc.time_unix >= CAST($3 AS BIGINT))"
-	" AND (CAST($4 AS BIGINT) IS NULL OR sc.time_unix <= CAST($4 AS BIGINT))"
-	" AND (CAST($5 AS DOUBLE PRECISION) IS NULL OR (SELECT min(se.rms_px) FROM sessions se"
-	" WHERE se.scan = sc.id) <= CAST($5 AS DOUBLE PRECISION))"
-	" AND (CAST($6 AS BIGINT) IS NULL OR sc.id = CAST($6 AS BIGINT))"
-	" ORDER BY sc.time_unix DESC, sc.id DESC LIMIT CAST($7 AS BIGINT)";
+/* Searches: one statement per leading filter, so that each can use its
+ * index (scans_subject via subjects.code, the (station, scan_id) key,
+ * scans_time); the other filters are the "$N IS NULL OR ..." tail. */
+#define SEARCH_SELECT								\
+	"SELECT sc.id, su.code, sc.station, sc.fingerprint, sc.scan_id, sc.time_unix,"	\
+	" sc.calibration_version, sc.texture_hash, sc.texture_bytes, sc.imported,"	\
+	" (SELECT count(*) FROM sessions se WHERE se.scan = sc.id),"		\
+	" (SELECT min(se.rms_px) FROM sessions se WHERE se.scan = sc.id)"		\
+	" FROM scans sc JOIN subjects su ON su.id = sc.subject WHERE "
+#define SEARCH_TAIL								\
+	" AND (CAST($1 AS TEXT) IS NULL OR su.code = CAST($1 AS TEXT))"		\
+	" AND (CAST($2 AS TEXT) IS NULL OR sc.station = CAST($2 AS TEXT))"		\
+	" AND (CAST($3 AS BIGINT) IS NULL OR sc.time_unix >= CAST($3 AS BIGINT))"	\
+	" AND (CAST($4 AS BIGINT) IS NULL OR sc.time_unix <= CAST($4 AS BIGINT))"	\
+	" AND (CAST($5 AS DOUBLE PRECISION) IS NULL OR (SELECT min(se.rms_px) FROM sessions se" \
+	" WHERE se.scan = sc.id) <= CAST($5 AS DOUBLE PRECISION))"			\
+	" AND (CAST($6 AS BIGINT) IS NULL OR sc.id = CAST($6 AS BIGINT))"		\
+	" ORDER BY sc.time_unix DESC, sc.id DESC LIMIT CAST($7 AS BIGINT)"
+static const char Q_SEARCH_SUBJECT[] = SEARCH_SELECT "su.code = CAST($1 AS TEXT)" SEARCH_TAIL;
+static const char Q_SEARCH_STATION[] = SEARCH_SELECT "sc.station = CAST($2 AS TEXT)" SEARCH_TAIL;
+static const char Q_SEARCH_TIME[] =
+	SEARCH_SELECT "sc.time_unix BETWEEN CAST($8 AS BIGINT) AND CAST($9 AS BIGINT)" SEARCH_TAIL;
+static const char Q_SEARCH_ID[] = SEARCH_SELECT "sc.id = CAST($6 AS BIGINT)" SEARCH_TAIL;
+static const char Q_SEARCH_ALL[] = SEARCH_SELECT "1 = 1" SEARCH_TAIL;
 static const char Q_SESS_INS[] =
 	"INSERT INTO sessions(scan, hash, inputs, report, rms_px, who, created) VALUES"
 	" (CAST($1 AS BIGINT), $2, $3, $4, CAST($5 AS DOUBLE PRECISION), $6, CAST($7 AS BIGINT))"
@@ -465,8 +475,7 @@ int library_import_scan(struct library *lib, const char *texture_path, const cha
 {
 	struct scan_meta m;
 	struct errbuf me = { "" };
-	char metabuf[4096], hash[SHA256_HEX], n1[NUM_MAX], n2[NUM_MAX], n3[NUM_MAX], n4[NUM_MAX],
-		n5[NUM_MAX];
+	char metabuf[4096], hash[SHA256_HEX];
 	const char *expect = NULL, *station;
 	uint64_t bytes;
 	struct stat st;
@@ -509,37 +518,60 @@ int library_import_scan(struct library *lib, const char *texture_path, const cha
 		return -EIO;
 	if ((rc = store_put(lib->store, texture_path, expect, hash, &bytes, eb)) < 0)
 		goto out;
+	{
+		struct library_scan rec = { 0 };
+
+		snprintf(rec.subject, sizeof(rec.subject), "%s", subject);
+		snprintf(rec.station, sizeof(rec.station), "%s", station);
+		snprintf(rec.fingerprint, sizeof(rec.fingerprint), "%s", fingerprint ? fingerprint : "");
+		snprintf(rec.scan_id, sizeof(rec.scan_id), "%s", m.id);
+		rec.time_unix = m.time_unix;
+		rec.calibration_version = m.calibration_version;
+		memcpy(rec.texture_hash, hash, sizeof(rec.texture_hash));
+		rec.texture_bytes = bytes;
+		rc = library_record_scan(lib, &rec, json, scan_row, eb);
+	}
+out:
+	free(json);
+	return rc;
+}
+
+int library_record_scan(struct library *lib, const struct library_scan *rec, const char *meta_json,
+			int64_t *scan_row, struct errbuf *eb)
+{
+	char n1[NUM_MAX], n2[NUM_MAX], n3[NUM_MAX], n4[NUM_MAX], n5[NUM_MAX];
+	int64_t subj, row = 0;
+	int rc;
+
 	if ((rc = library_begin(lib, eb)) < 0)
-		goto out;
-	if ((rc = library_subject_ensure(lib, subject, NULL, &subj, eb)) < 0)
+		return rc;
+	if ((rc = library_subject_ensure(lib, rec->subject, NULL, &subj, eb)) < 0)
 		goto err_tx;
 	{
-		const char *p[10] = { fmt_i64(n1, subj), station, fingerprint ? fingerprint : "",
-				      m.id, fmt_i64(n2, m.time_unix), fmt_i64(n3, m.calibration_version),
-				      hash, fmt_i64(n4, (int64_t)bytes), json, fmt_i64(n5, time(NULL)) };
-		const char *pf[2] = { station, m.id };
+		const char *p[10] = { fmt_i64(n1, subj), rec->station, rec->fingerprint, rec->scan_id,
+				      fmt_i64(n2, rec->time_unix), fmt_i64(n3, rec->calibration_version),
+				      rec->texture_hash, fmt_i64(n4, (int64_t)rec->texture_bytes),
+				      meta_json, fmt_i64(n5, time(NULL)) };
+		const char *pf[2] = { rec->station, rec->scan_id };
 
 		rc = insert_returning(lib, Q_SCAN_INS, 10, p, Q_SCAN_FIND, 2, pf, &row, eb);
 	}
 	if (rc == -EEXIST) {
 		errbuf_set(eb, -EEXIST, "scan %s of station %s is already in the library (scan %" PRId64
-			   ")", m.id, station, row);
+			   ")", rec->scan_id, rec->station, row);
 		goto err_tx;
 	}
 	if (rc < 0)
 		goto err_tx;
 	if ((rc = library_commit(lib, eb)) < 0)
-		goto out;
+		return rc;
 	if (scan_row)
 		*scan_row = row;
-	free(json);
 	return 0;
 err_tx:
 	library_rollback(lib);
 	if (rc == -EEXIST && scan_row)
 		*scan_row = row;
-out:
-	free(json);
 	return rc;
 }
 
@@ -730,15 +762,18 @@ int library_import_export(struct library *lib, const char *path, int64_t session
 static int search(struct library *lib, const struct library_query *qr, int64_t id,
 		  struct library_scan **out, size_t *n, struct errbuf *eb)
 {
-	char a[NUM_MAX], b[NUM_MAX], c[NUM_MAX], d[NUM_MAX], e[NUM_MAX];
-	const char *p[7] = {
+	char a[NUM_MAX], b[NUM_MAX], c[NUM_MAX], d[NUM_MAX], e[NUM_MAX], f[NUM_MAX], g[NUM_MAX];
+	const char *p[9] = {
 		qr->subject, qr->station, qr->from ? fmt_i64(a, qr->from) : NULL,
 		qr->to ? fmt_i64(b, qr->to) : NULL, qr->max_rms_px > 0 ? fmt_dbl(c, qr->max_rms_px) : NULL,
-		id ? fmt_i64(d, id) : NULL, fmt_i64(e, qr->limit > 0 ? qr->limit : INT64_MAX)
+		id ? fmt_i64(d, id) : NULL, fmt_i64(e, qr->limit > 0 ? qr->limit : INT64_MAX),
+		fmt_i64(f, qr->from ? qr->from : INT64_MIN), fmt_i64(g, qr->to ? qr->to : INT64_MAX)
 	};
+	const char *sql = id ? Q_SEARCH_ID : qr->subject ? Q_SEARCH_SUBJECT : qr->station ?
+		Q_SEARCH_STATION : qr->from || qr->to ? Q_SEARCH_TIME : Q_SEARCH_ALL;
 	struct lib_rows r;
 	struct library_scan *s;
-	int rc = q(lib, Q_SEARCH, 7, p, &r, eb);
+	int rc = q(lib, sql, 9, p, &r, eb);
 
 	if (rc)
 		return rc;

@@ -124,6 +124,13 @@ int library_subject_ensure(struct library *lib, const char *code, const char *fi
 int library_import_scan(struct library *lib, const char *texture_path, const char *meta_path,
 			const char *subject, const char *fingerprint, int64_t *scan_row,
 			struct errbuf *eb);
+/* Records a scan whose texture is already in the store under
+ * rec->texture_hash (library_import_scan's second half; the benchmark's
+ * metadata-only imports). Uses rec's subject, station, fingerprint, scan_id,
+ * time_unix, calibration_version, texture_hash and texture_bytes;
+ * meta_json is the station's metadata kept with it. -EEXIST as above. */
+int library_record_scan(struct library *lib, const struct library_scan *rec, const char *meta_json,
+			int64_t *scan_row, struct errbuf *eb);
 /* Imports a saved session file (scanfit fit --out): the scan it fitted is
  * found by its texture's hash (import the scan first); records its inputs by
  * hash, its fit report and residual, who (NULL: $USER) and when. */

@@ -27,7 +27,8 @@ struct lib_db_ops {
 	void (*close)(struct lib_db *db);
 	/* Runs a script of statements without parameters (schema migrations). */
 	int (*exec)(struct lib_db *db, const char *script, struct errbuf *eb);
-	/* Runs the prepared statement sql with n text parameters; rows (may be
+	/* Runs the prepared statement sql with n text parameters (those past
+	 * the highest $N it uses are ignored); rows (may be
 	 * NULL when none are wanted) receives the result. 0, -EEXIST for a
 	 * unique or foreign-key violation, -EBUSY when locked, -EIO otherwise. */
 	int (*query)(struct lib_db *db, const char *sql, int n, const char *const *params,

@@ -17,6 +17,7 @@
 struct pg_cached {
 	const char *sql;	/* the static SQL text: its address is the key */
 	char name[16];
+	int nparams;		/* the highest $N it uses */
 };
 
 struct lib_pg {
@@ -126,14 +127,31 @@ static int pg_exec(struct lib_db *d, const char *script, struct errbuf *eb)
 	return 0;
 }
 
-static const char *pg_stmt(struct lib_pg *p, const char *sql, struct errbuf *eb, int *rc)
+/* The highest $N in sql: the server wants exactly that many parameters,
+ * while the seam lets a caller pass more than a statement uses. */
+static int pg_nparams(const char *sql)
+{
+	int max = 0;
+
+	for (const char *s = sql; *s; s++)
+		if (*s == '$' && s[1] >= '0' && s[1] <= '9') {
+			int v = atoi(s + 1);
+
+			if (v > max)
+				max = v;
+		}
+	return max;
+}
+
+static const struct pg_cached *pg_stmt(struct lib_pg *p, const char *sql, struct errbuf *eb,
+				       int *rc)
 {
 	struct pg_cached *c;
 	PGresult *res;
 
 	for (int i = 0; i < p->ncache; i++)
 		if (p->cache[i].sql == sql)
-			return p->cache[i].name;
+			return &p->cache[i];
 	if (p->ncache == PG_CACHE_MAX) {
 		*rc = errbuf_set(eb, -ENOSPC, "too many distinct statements");
 		return NULL;
@@ -147,8 +165,9 @@ static const char *pg_stmt(struct lib_pg *p, const char *sql, struct errbuf *eb,
 	}
 	PQclear(res);
 	c->sql = sql;
+	c->nparams = pg_nparams(sql);
 	p->ncache++;
-	return c->name;
+	return c;
 }
 
 static int pg_query(struct lib_db *d, const char *sql, int n, const char *const *params,
@@ -156,13 +175,16 @@ static int pg_query(struct lib_db *d, const char *sql, int n, const char *const 
 {
 	struct lib_pg *p = (struct lib_pg *)d;
 	int rc = 0, nr, nc;
-	const char *name = pg_stmt(p, sql, eb, &rc);
+	const struct pg_cached *c = pg_stmt(p, sql, eb, &rc);
 	PGresult *res;
 	ExecStatusType st;
 
-	if (!name)
+	if (!c)
 		return rc;
-	res = PQexecPrepared(p->conn, name, n, params, NULL, NULL, 0);
+	if (n < c->nparams)
+		return errbuf_set(eb, -EINVAL, "internal: %d parameters for a statement using %d", n,
+				  c->nparams);
+	res = PQexecPrepared(p->conn, c->name, c->nparams, params, NULL, NULL, 0);
 	st = res ? PQresultStatus(res) : PGRES_FATAL_ERROR;
 	if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK)
 		return pg_fail(p, res, eb);
