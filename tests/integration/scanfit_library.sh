@@ -25,6 +25,20 @@ trap cleanup EXIT
 command -v jq >/dev/null || { skip "jq not installed"; exit 0; }
 MARK=ERASEMARK5521
 
+out=$("$B/scanfit" library --help); rc=$?
+miss=
+for k in list show search import export delete verify gc --library --store --json --subject \
+	--station --from --to --max-rms --min-age "EXIT STATUS" postgresql://; do
+	grep -q -- "$k" <<< "$out" || miss="$miss $k"
+done
+[ $rc -eq 0 ] && [ -z "$miss" ] && pass "library --help documents every subcommand and option" \
+	|| fail "library --help (exit $rc) lacks:$miss"
+"$B/scanfit" library > /dev/null 2>&1; rc=$?
+[ $rc -eq 2 ] && pass "library without a subcommand: exit 2" || fail "library without a subcommand: exit $rc"
+"$B/scanfit" library --library "$T/u.sqlite" search --from yesterday > /dev/null 2>&1; rc=$?
+[ $rc -eq 2 ] && [ ! -e "$T/u.sqlite" ] && pass "a bad --from date: exit 2, no library made" \
+	|| fail "bad --from: exit $rc"
+
 # mkscan DIR NAME SCANID BOARD TIME: a 16x8 PPM texture with random pixels and
 # the station metadata beside it, its texture_sha256 computed by sha256sum.
 mkscan() {
