@@ -22,7 +22,7 @@
 
 #include "common/errbuf.h"
 
-#define LIBRARY_SCHEMA_VERSION 2	/* the schema this program writes */
+#define LIBRARY_SCHEMA_VERSION 3	/* the schema this program writes */
 #define LIBRARY_CODE_MAX       64	/* longest subject code + 1 */
 #define LIBRARY_STR_MAX        128
 #define LIBRARY_DB_NAME        "library.sqlite"

@@ -53,7 +53,9 @@ static const char pg_v2[] =
 	"CREATE INDEX exports_session ON exports(session);"
 	"CREATE INDEX exports_hash ON exports(hash);"
 	"CREATE INDEX sessions_hash ON sessions(hash);";
-static const char *const pg_scripts[] = { pg_v1, pg_v2 };
+/* Version 3: the newest scans of a station without sorting all of them. */
+static const char pg_v3[] = "CREATE INDEX scans_station_time ON scans(station, time_unix);";
+static const char *const pg_scripts[] = { pg_v1, pg_v2, pg_v3 };
 
 /* libpq's multi-line messages as one line: "a\n\tb\n" -> "a; b". */
 static void one_line(char *m)

@@ -52,7 +52,9 @@ static const char sqlite_v2[] =
 	"CREATE INDEX exports_session ON exports(session);"
 	"CREATE INDEX exports_hash ON exports(hash);"
 	"CREATE INDEX sessions_hash ON sessions(hash);";
-static const char *const sqlite_scripts[] = { sqlite_v1, sqlite_v2 };
+/* Version 3: the newest scans of a station without sorting all of them. */
+static const char sqlite_v3[] = "CREATE INDEX scans_station_time ON scans(station, time_unix);";
+static const char *const sqlite_scripts[] = { sqlite_v1, sqlite_v2, sqlite_v3 };
 
 static int sqlite_fail(struct lib_sqlite *s, int rc, struct errbuf *eb)
 {

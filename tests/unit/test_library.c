@@ -338,7 +338,7 @@ static void case_migrate_from_v1(void **state)
 					" ('schema_version', $1)", 1, one, NULL, &eb), 0);
 	db->ops->close(db);
 	lib = open_lib(f);
-	assert_int_equal(library_schema_version(lib, &eb), 2);
+	assert_int_equal(library_schema_version(lib, &eb), LIBRARY_SCHEMA_VERSION);
 	make_scan(f->dir, "a", "S-1", "st1", 1000, 1, 0, hex);
 	import(lib, f, "a", "subj-1");
 	assert_int_equal(library_search(lib, &(struct library_query){ .subject = "subj-1" }, &v, &n,
@@ -346,12 +346,14 @@ static void case_migrate_from_v1(void **state)
 	assert_int_equal(n, 1);
 	free(v);
 	library_close(lib);
-	/* the v2 indexes exist now: creating one again fails */
+	/* the v2 and v3 indexes exist now: creating them again fails */
 	db = raw_db(f);
 	assert_true(db->ops->exec(db, "CREATE INDEX scans_subject ON scans(subject)", &eb) < 0);
+	assert_true(db->ops->exec(db, "CREATE INDEX scans_station_time ON scans(station, time_unix)",
+				  &eb) < 0);
 	db->ops->close(db);
-	printf("checked [%s]: a version-1 library migrates to 2 (its indexes made), then imports "
-	       "and searches\n", bk(f));
+	printf("checked [%s]: a version-1 library migrates to %d (the indexes of 2 and 3 made), "
+	       "then imports and searches\n", bk(f), LIBRARY_SCHEMA_VERSION);
 }
 
 static void case_newer_schema_refused(void **state)
