@@ -28,8 +28,8 @@ static const char library_usage[] =
 	"    scanfit library show SCAN\n"
 	"    scanfit library search [--subject ID] [--station ID] [--from DATE] [--to DATE]\n"
 	"                           [--max-rms PX] [--limit N]\n"
-	"    scanfit library import [--subject ID] [--fingerprint FP] [--session ROW]\n"
-	"                           [--who NAME] FILE...\n"
+	"    scanfit library import [--subject ID [--fields JSON]] [--fingerprint FP]\n"
+	"                           [--session ROW] [--who NAME] FILE...\n"
 	"    scanfit library export (--subject ID | --scan ROW) --out DIR\n"
 	"    scanfit library delete --subject ID\n"
 	"    scanfit library verify\n"
@@ -81,6 +81,8 @@ static const char library_usage[] =
 	"                      of the site mounts; required)\n"
 	"    --json            machine-readable output on stdout\n"
 	"    --subject ID      the subject's pseudonymous id\n"
+	"    --fields JSON     import: the subject's optional fields, a JSON object the\n"
+	"                      site chooses (e.g. '{\"age_band\": \"30-39\"}'); replaces them\n"
 	"    --station ID      the station (board) id of the scan metadata\n"
 	"    --from DATE, --to DATE\n"
 	"                      YYYY-MM-DD, YYYY-MM-DDTHH:MM:SSZ or unix seconds (UTC);\n"
@@ -105,7 +107,7 @@ static const char library_usage[] =
 	"    scanfit library delete --subject P-0042\n";
 
 struct lib_opts {
-	const char *where, *store, *subject, *station, *fingerprint, *who, *out;
+	const char *where, *store, *subject, *station, *fingerprint, *who, *out, *fields;
 	int json;
 	int64_t from, to, limit, scan, session, min_age;
 	double max_rms;
@@ -261,6 +263,17 @@ static int cmd_show(struct library *lib, const struct lib_opts *o, const char *a
 	store_path(library_store_dir(lib), s.texture_hash, path, sizeof(path));
 	j = scan_json(&s);
 	cJSON_AddStringToObject(j, "texture_file", path);
+	{
+		char *fields = NULL;
+
+		if ((rc = library_subject_fields(lib, s.subject, &fields, &eb))) {
+			cJSON_Delete(j);
+			library_sessions_free(ss, ns);
+			return lib_fail(rc, &eb);
+		}
+		cJSON_AddItemToObject(j, "subject_fields", cJSON_Parse(fields));
+		free(fields);
+	}
 	ja = cJSON_AddArrayToObject(j, "session_list");
 	for (size_t i = 0; i < ns; i++) {
 		cJSON *x = cJSON_CreateObject(), *xa;
@@ -304,6 +317,12 @@ static int cmd_show(struct library *lib, const struct lib_opts *o, const char *a
 	fmt_time(s.time_unix, t);
 	printf("scan %" PRId64 ": subject %s, station %s%s%s, scan id %s\n", s.id, s.subject,
 	       s.station, s.fingerprint[0] ? " fingerprint " : "", s.fingerprint, s.scan_id);
+	{
+		char *fs = cJSON_PrintUnformatted(cJSON_GetObjectItem(j, "subject_fields"));
+
+		printf("  subject:      %s\n", fs ? fs : "{}");
+		free(fs);
+	}
 	printf("  time:         %s\n  calibration:  version %u\n", t, s.calibration_version);
 	printf("  texture:      %s (%" PRIu64 " bytes)\n                %s\n", s.texture_hash,
 	       s.texture_bytes, path);
@@ -409,9 +428,23 @@ static int cmd_import(struct library *lib, const struct lib_opts *o, int n, char
 	int64_t session = o->session;
 	int code = CLI_EXIT_OK, imported = 0, skipped = 0;
 
-	if (n == 0) {
+	if (n == 0 && !o->fields) {
 		cJSON_Delete(out);
 		return cli_usage_error(LIB_CMD, "import: name at least one FILE");
+	}
+	if (o->fields) {
+		struct errbuf eb = { "" };
+		int64_t id;
+		int rc;
+
+		if (!o->subject) {
+			cJSON_Delete(out);
+			return cli_usage_error(LIB_CMD, "import: --fields needs --subject ID");
+		}
+		if ((rc = library_subject_ensure(lib, o->subject, o->fields, &id, &eb)) < 0) {
+			cJSON_Delete(out);
+			return lib_fail(rc, &eb);
+		}
 	}
 	for (int i = 0; i < n; i++) {
 		const char *f = files[i], *kname = "?";
@@ -763,7 +796,7 @@ static int parse_i64(const char *opt, const char *s, int64_t *out)
 static int library_run(int argc, char **argv)
 {
 	enum { O_LIB = 256, O_STORE, O_JSON, O_SUBJ, O_STATION, O_FROM, O_TO, O_RMS, O_LIMIT,
-	       O_SCAN, O_SESSION, O_FP, O_WHO, O_OUT, O_AGE };
+	       O_SCAN, O_SESSION, O_FP, O_WHO, O_OUT, O_AGE, O_FIELDS };
 	static const struct option opts[] = {
 		{ "library", required_argument, NULL, O_LIB },
 		{ "store", required_argument, NULL, O_STORE },
@@ -780,6 +813,7 @@ static int library_run(int argc, char **argv)
 		{ "who", required_argument, NULL, O_WHO },
 		{ "out", required_argument, NULL, O_OUT },
 		{ "min-age", required_argument, NULL, O_AGE },
+		{ "fields", required_argument, NULL, O_FIELDS },
 		{ 0 }
 	};
 	struct lib_opts o = { .min_age = 3600 };
@@ -798,6 +832,7 @@ static int library_run(int argc, char **argv)
 		case O_FP: o.fingerprint = optarg; break;
 		case O_WHO: o.who = optarg; break;
 		case O_OUT: o.out = optarg; break;
+		case O_FIELDS: o.fields = optarg; break;
 		case O_FROM:
 		case O_TO:
 			if (parse_time(optarg, c == O_TO, c == O_FROM ? &o.from : &o.to) < 0)

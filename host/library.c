@@ -40,7 +40,11 @@ static const char Q_VERSION_SET[] =
 static const char Q_SUBJ_INS[] =
 	"INSERT INTO subjects(code, fields, created) VALUES ($1, $2, CAST($3 AS BIGINT))"
 	" ON CONFLICT (code) DO NOTHING";
+static const char Q_SUBJ_UPSERT[] =
+	"INSERT INTO subjects(code, fields, created) VALUES ($1, $2, CAST($3 AS BIGINT))"
+	" ON CONFLICT (code) DO UPDATE SET fields = excluded.fields";
 static const char Q_SUBJ_ID[] = "SELECT id FROM subjects WHERE code = $1";
+static const char Q_SUBJ_FIELDS[] = "SELECT fields FROM subjects WHERE code = $1";
 static const char Q_SCAN_INS[] =
 	"INSERT INTO scans(subject, station, fingerprint, scan_id, time_unix, calibration_version,"
 	" texture_hash, texture_bytes, meta, imported) VALUES (CAST($1 AS BIGINT), $2, $3, $4,"
@@ -442,9 +446,27 @@ int library_subject_ensure(struct library *lib, const char *code, const char *fi
 		if (!ok)
 			return errbuf_set(eb, -EINVAL, "subject fields: not a JSON object");
 	}
-	if ((rc = q(lib, Q_SUBJ_INS, 3, p, NULL, eb)) < 0)
+	if ((rc = q(lib, fields_json ? Q_SUBJ_UPSERT : Q_SUBJ_INS, 3, p, NULL, eb)) < 0)
 		return rc;
 	return q_i64(lib, Q_SUBJ_ID, 1, p, id, eb);
+}
+
+int library_subject_fields(struct library *lib, const char *code, char **fields_json,
+			   struct errbuf *eb)
+{
+	const char *p[1] = { code };
+	struct lib_rows r;
+	int rc = q(lib, Q_SUBJ_FIELDS, 1, p, &r, eb);
+
+	if (rc)
+		return rc;
+	if (r.nrows != 1) {
+		lib_rows_free(&r);
+		return errbuf_set(eb, -ENOENT, "no subject '%s' in the library", code);
+	}
+	*fields_json = strdup(lib_cell(&r, 0, 0) ? lib_cell(&r, 0, 0) : "{}");
+	lib_rows_free(&r);
+	return *fields_json ? 0 : errbuf_set(eb, -ENOMEM, "out of memory");
 }
 
 /* Runs an INSERT ... ON CONFLICT DO NOTHING RETURNING id in its own

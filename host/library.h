@@ -108,10 +108,14 @@ int library_commit(struct library *lib, struct errbuf *eb);
 void library_rollback(struct library *lib);
 
 /* Subjects: code is a pseudonymous id ([A-Za-z0-9._-], 1..63 chars; no name
- * needed); fields_json an optional JSON object of fields the site chooses.
- * Adds it if absent; *id receives the row id. */
+ * needed); fields_json (or NULL) a JSON object of fields the site chooses.
+ * Adds it if absent, and replaces its fields when fields_json is given;
+ * *id receives the row id. */
 int library_subject_ensure(struct library *lib, const char *code, const char *fields_json,
 			   int64_t *id, struct errbuf *eb);
+/* The subject's fields as a JSON object in *fields_json (caller frees). */
+int library_subject_fields(struct library *lib, const char *code, char **fields_json,
+			   struct errbuf *eb);
 
 /* Imports a scan: texture_path (the station's PPM or a converted image) and
  * meta_path (the station's metadata JSON; NULL: the texture's name with

@@ -86,7 +86,13 @@ suite() {
 	[ $rc -eq 0 ] && [ "$(grep -c '^imported .* as scan' <<< "$out")" = 2 ] \
 		&& pass "[$name] import: 2 scans (a.json taken with a.ppm)" \
 		|| fail "[$name] import (exit $rc): $out"
-	"${L[@]}" import --subject keeper "$d/k.ppm" > /dev/null 2>&1
+	"${L[@]}" import --subject keeper --fields '{"age_band": "30-39"}' "$d/k.ppm" > /dev/null 2>&1
+	krow=$("${L[@]}" --json search --subject keeper 2>/dev/null | jq -r '.[0].row')
+	n=$("${L[@]}" --json show "$krow" 2>/dev/null | jq -r '.subject_fields.age_band')
+	[ "$n" = 30-39 ] && pass "[$name] import --fields: show gives the subject's age_band $n" \
+		|| fail "[$name] subject fields: '$n'"
+	"${L[@]}" import --subject "$MARK" --fields "{\"note\": \"$MARK-in-a-field\"}" > /dev/null 2>&1 \
+		|| fail "[$name] import --fields without files"
 	out=$("${L[@]}" import --subject "$MARK" "$d/a.ppm" 2>&1); rc=$?
 	[ $rc -eq 0 ] && grep -q "already in the library" <<< "$out" \
 		&& pass "[$name] importing a scan again skips it: $(head -1 <<< "$out" | cut -c1-90)" \

@@ -438,6 +438,21 @@ static void case_import_search(void **state)
 	assert_int_equal(one.nsessions, 0);
 	assert_true(isnan(one.best_rms_px));
 	assert_int_equal(library_scan_get(lib, r3 + 100, &one, &eb), -ENOENT);
+	{	/* the site's optional subject fields */
+		char *fields = NULL;
+		int64_t sid;
+
+		assert_int_equal(library_subject_fields(lib, "subj-1", &fields, &eb), 0);
+		assert_string_equal(fields, "{}");
+		free(fields);
+		assert_int_equal(library_subject_ensure(lib, "subj-1", "{\"age_band\": \"30-39\"}", &sid,
+							&eb), 0);
+		assert_int_equal(library_subject_fields(lib, "subj-1", &fields, &eb), 0);
+		assert_string_equal(fields, "{\"age_band\": \"30-39\"}");
+		free(fields);
+		assert_int_equal(library_subject_ensure(lib, "subj-1", "[1]", &sid, &eb), -EINVAL);
+		assert_int_equal(library_subject_fields(lib, "nobody", &fields, &eb), -ENOENT);
+	}
 	/* the stored texture is named by the hash of its content */
 	store_path(f->store, h1, p, sizeof(p));
 	{
@@ -615,6 +630,12 @@ static void case_erasure(void **state)
 	make_scan(f->dir, "k", "KEEP-S3", "st1", 1200, 3, 0, hk);
 	import(lib, f, "a", MARKER);
 	import(lib, f, "b", MARKER);
+	{
+		int64_t sid;
+
+		assert_int_equal(library_subject_ensure(lib, MARKER, "{\"note\": \"" MARKER "-field\"}",
+							&sid, &eb), 0);
+	}
 	import(lib, f, "k", "keeper");
 	make_session(f, "a.session.json", "a", 1.5);
 	snprintf(path, sizeof(path), "%s/a.session.json", f->dir);
