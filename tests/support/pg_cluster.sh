@@ -11,11 +11,14 @@
 #
 # initdb refuses to run as root: as root the cluster belongs to the postgres
 # user (runuser); otherwise to the caller. fsync is off: test data only.
+# PG_BINDIR=DIR names the server binaries' directory (PG_BINDIR=/none shows
+# the skip path).
 set -u
 cmd=${1:-} dir=${2:-}
 [ -n "$cmd" ] && [ -n "$dir" ] || { echo "usage: pg_cluster.sh start|stop DIR" >&2; exit 2; }
+# PG_BINDIR: the server binaries' directory (default: the newest Debian one)
 bin=
-for d in /usr/lib/postgresql/*/bin; do
+for d in ${PG_BINDIR:-/usr/lib/postgresql/*/bin}; do
 	[ -x "$d/initdb" ] && [ -x "$d/pg_ctl" ] && bin=$d
 done
 as() {

@@ -30,7 +30,7 @@
 
 static char pg_dir[256];		/* the cluster's directory ("" = none) */
 static char pg_base[512];		/* conninfo without dbname */
-static char pg_skip[512];		/* why the PostgreSQL cases skip */
+static char pg_skip[700];		/* why the PostgreSQL cases skip */
 static int pg_ndb;
 
 struct fx {
@@ -51,21 +51,52 @@ static void rm_rf(const char *d)
 		fprintf(stderr, "could not remove %s\n", d);
 }
 
+static char pg_script[600];
+
+/* The script in the current directory or above the test program
+ * (build/tests/, build/san/tests/). */
+static int find_script(void)
+{
+	char exe[512];
+	ssize_t n;
+
+	if (access(PG_SCRIPT, X_OK) == 0) {
+		snprintf(pg_script, sizeof(pg_script), "%s", PG_SCRIPT);
+		return 0;
+	}
+	n = readlink("/proc/self/exe", exe, sizeof(exe) - 1);
+	if (n <= 0)
+		return -1;
+	exe[n] = '\0';
+	for (int up = 0; up < 5; up++) {
+		char *sl = strrchr(exe, '/');
+
+		if (!sl)
+			break;
+		*sl = '\0';
+		snprintf(pg_script, sizeof(pg_script), "%s/%s", exe, PG_SCRIPT);
+		if (access(pg_script, X_OK) == 0)
+			return 0;
+	}
+	return -1;
+}
+
 static int pg_start(void)
 {
-	char cmd[600], line[512] = "";
+	char cmd[1200], line[512] = "";
 	FILE *p;
 	int st;
 
-	if (access(PG_SCRIPT, X_OK) != 0) {
-		snprintf(pg_skip, sizeof(pg_skip), "%s not found (run from the source tree)", PG_SCRIPT);
+	if (find_script() < 0) {
+		snprintf(pg_skip, sizeof(pg_skip), "%s not found here or above the test program",
+			 PG_SCRIPT);
 		return 0;
 	}
 	snprintf(pg_dir, sizeof(pg_dir), "/tmp/test_library_pg.%d", (int)getpid());
-	snprintf(cmd, sizeof(cmd), "%s start %s", PG_SCRIPT, pg_dir);
+	snprintf(cmd, sizeof(cmd), "%s start %s", pg_script, pg_dir);
 	p = popen(cmd, "r");
 	if (!p || !fgets(line, sizeof(line), p)) {
-		snprintf(pg_skip, sizeof(pg_skip), "%s start printed nothing", PG_SCRIPT);
+		snprintf(pg_skip, sizeof(pg_skip), "%s start printed nothing", pg_script);
 		if (p)
 			pclose(p);
 		pg_dir[0] = '\0';
@@ -92,11 +123,11 @@ static int group_setup(void **state)
 
 static int group_teardown(void **state)
 {
-	char cmd[600];
+	char cmd[1200];
 
 	(void)state;
 	if (pg_dir[0]) {
-		snprintf(cmd, sizeof(cmd), "%s stop %s", PG_SCRIPT, pg_dir);
+		snprintf(cmd, sizeof(cmd), "%s stop %s", pg_script, pg_dir);
 		if (system(cmd) != 0)
 			fprintf(stderr, "stopping the test server failed\n");
 	}
