@@ -1050,9 +1050,10 @@ static void test_pg_server_down(void **state)
 	printf("checked [postgresql]: no site file directory: \"%s\"\n", eb.msg);
 }
 
-#define BOTH(fn)                                                         \
-	cmocka_unit_test_setup_teardown(fn, setup_sqlite, teardown),     \
-	cmocka_unit_test_setup_teardown(fn, setup_pg, teardown)
+/* Each case twice, named by its backend ("sqlite: case_erasure"). */
+#define BOTH(fn)                                                  \
+	{ "sqlite: " #fn, fn, setup_sqlite, teardown, NULL },     \
+	{ "postgresql: " #fn, fn, setup_pg, teardown, NULL }
 
 int main(void)
 {
@@ -1067,8 +1068,9 @@ int main(void)
 		BOTH(case_verify_gc),
 		BOTH(case_concurrency),
 		BOTH(case_kill9),
-		cmocka_unit_test_setup_teardown(test_sqlite_damaged_file, setup_sqlite, teardown),
-		cmocka_unit_test(test_pg_server_down),
+		{ "sqlite: test_sqlite_damaged_file", test_sqlite_damaged_file, setup_sqlite, teardown,
+		  NULL },
+		{ "postgresql: test_pg_server_down", test_pg_server_down, NULL, NULL, NULL },
 	};
 
 	return cmocka_run_group_tests(tests, group_setup, group_teardown);
