@@ -331,7 +331,7 @@ static int cmd_show(struct library *lib, const struct lib_opts *o, const char *a
 	cJSON_ArrayForEach(ja, cJSON_GetObjectItem(j, "session_list")) {
 		cJSON *r = cJSON_GetObjectItem(ja, "rms_px"), *y;
 
-		char rms[32] = "no fit";
+		char rms[64] = "no residual (fitted without correspondences)";
 
 		if (cJSON_IsNumber(r))
 			snprintf(rms, sizeof(rms), "overall residual %.3f px", r->valuedouble);

@@ -3,6 +3,7 @@
  * here is written once for both backends (CAST(... AS type) on parameters,
  * ON CONFLICT, RETURNING). */
 #include <ctype.h>
+#include <pwd.h>
 #include <errno.h>
 #include <inttypes.h>
 #include <limits.h>
@@ -707,6 +708,11 @@ int library_import_session(struct library *lib, const char *session_path, const 
 		goto out_json;
 	if (!who || !*who)
 		who = getenv("USER");
+	if (!who || !*who) {
+		struct passwd *pw = getpwuid(getuid());
+
+		who = pw ? pw->pw_name : "";
+	}
 	if ((rc = library_begin(lib, eb)) < 0)
 		goto out_json;
 	{
