@@ -192,6 +192,27 @@ suite() {
 # SQLite
 suite sqlite "$T/lib/library.sqlite" "$T/lib/files"
 
+# A real session and export: scanfit fit and export on a 64x32 synthetic scan
+R=$T/real
+mkdir -p "$R"
+{ printf 'P6\n64 32\n255\n'; head -c 6144 /dev/urandom; } > "$R/r.ppm"
+mkscan "$R" tmp REAL-1 st1 1796000000
+jq --arg h "$(sha256sum "$R/r.ppm" | cut -d' ' -f1)" --argjson b "$(stat -c %s "$R/r.ppm")" \
+	'.columns = 64 | .rows = 32 | .columns_per_rev = 64 | .deg_per_column = 5.625 |
+	 .texture_file = "r.ppm" | .texture_sha256 = $h | .texture_bytes = $b | .camera.frame_height = 32' \
+	"$R/tmp.json" > "$R/r.json"
+if "$B/scanfit" -q fit --texture "$R/r.ppm" --meta "$R/r.json" --out "$R/r.session.json" > /dev/null 2>&1 &&
+   "$B/scanfit" -q export "$R/r.session.json" --glb "$R/r.glb" > /dev/null 2>&1; then
+	RL=("$B/scanfit" library --library "$R/lib.sqlite")
+	out=$("${RL[@]}" import --subject real-1 "$R/r.ppm" "$R/r.session.json" "$R/r.glb" 2>&1); rc=$?
+	n=$("${RL[@]}" --json show 1 2>/dev/null | jq -r '"\(.session_list[0].inputs.texture == .texture_sha256) \(.session_list[0].report.method != null) \(.session_list[0].exports[0].format)"')
+	[ $rc -eq 0 ] && [ "$n" = "true true glb" ] \
+		&& pass "a real 'scanfit fit' session and its glb import: inputs by the texture's hash, report kept" \
+		|| fail "real session import (exit $rc, '$n'): $out"
+else
+	fail "scanfit fit/export on the synthetic scan failed"
+fi
+
 # SQLite-only bad input: a damaged file and a schema from a newer version
 head -c 8192 /dev/urandom > "$T/damaged.sqlite"
 sum=$(sha256sum < "$T/damaged.sqlite")
