@@ -73,6 +73,7 @@ static int bench_backend(FILE *out, const char *name, const char *where, const c
 	struct library *lib = library_open(where, store, &eb);
 	unsigned seed = 12345;
 	int have = 0, first = 1;
+	double prev_p50 = 0, prev_p95 = 0, prev_ips = 0;
 
 	if (!lib) {
 		fprintf(stderr, "bench_library: %s: %s\n", name, eb.msg);
@@ -120,14 +121,23 @@ static int bench_backend(FILE *out, const char *name, const char *where, const c
 			bykind[k][nk[k]++] = lat[qn];
 			free(v);
 		}
+		double p50 = pct(lat, QUERIES, 0.5), p95 = pct(lat, QUERIES, 0.95);
+
 		fprintf(out, "%s\n      {\"scans\": %d, \"imports_per_s\": %.0f, \"search_p50_ms\": %.3f, "
-			"\"search_p95_ms\": %.3f, \"search_p50_ms_by_kind\": {", first ? "" : ",", level,
-			ips, pct(lat, QUERIES, 0.5), pct(lat, QUERIES, 0.95));
+			"\"search_p95_ms\": %.3f, ", first ? "" : ",", level, ips, p50, p95);
+		/* growth against the level 10x smaller: 1.0 = flat, 10 = linear */
+		if (!first)
+			fprintf(out, "\"x_vs_10x_fewer\": {\"imports_per_s\": %.2f, \"search_p50\": %.2f, "
+				"\"search_p95\": %.2f}, ", ips / prev_ips, p50 / prev_p50, p95 / prev_p95);
+		prev_ips = ips;
+		prev_p50 = p50;
+		prev_p95 = p95;
+		fprintf(out, "\"search_p50_ms_by_kind\": {");
 		for (int k = 0; k < 4; k++)
 			fprintf(out, "%s\"%s\": %.3f", k ? ", " : "", kinds[k], pct(bykind[k], nk[k], 0.5));
 		fprintf(out, "}}");
 		printf("%-10s %6d scans: %6.0f imports/s, search p50 %.2f ms, p95 %.2f ms\n", name, level,
-		       ips, pct(lat, QUERIES, 0.5), pct(lat, QUERIES, 0.95));
+		       ips, p50, p95);
 		fflush(stdout);
 		first = 0;
 	}
