@@ -311,5 +311,12 @@ struct lib_db *lib_pg_open(const char *conninfo, struct errbuf *eb)
 		return NULL;
 	}
 	PQsetNoticeProcessor(p->conn, pg_quiet, NULL);
+	/* Plan each search with its parameters: a generic plan cannot drop the
+	 * "$N IS NULL OR ..." filters and so misses the indexes (bench-library:
+	 * the newest scans of a station took 25 ms at 10^5 scans). */
+	if (pg_exec(&p->base, "SET plan_cache_mode = force_custom_plan", eb) < 0) {
+		pg_close(&p->base);
+		return NULL;
+	}
 	return &p->base;
 }
