@@ -1,6 +1,7 @@
 /* link.c - the link's public API: open/close, sending, request/reply
  * matching, the receive queue and statistics. The wire work is in link_io.c. */
 #include <errno.h>
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -205,6 +206,17 @@ uint64_t link_session_count(struct link *l)
 	return g;
 }
 
+double link_error_rate(uint64_t good, uint64_t bad, uint64_t bytes)
+{
+	double n = (double)good + (double)bad;
+
+	if (!bad || !bytes)
+		return 0;
+	/* Errors are rare events per byte (rate q): a frame of L bytes survives
+	 * with e^(-qL), so q = -ln(good / n) / L with L the mean frame length. */
+	return -log(good ? (double)good / n : 0.5 / n) * n / (double)bytes;
+}
+
 void link_get_stats(struct link *l, struct link_stats *st)
 {
 	const struct frame_stats *fs;
@@ -217,6 +229,7 @@ void link_get_stats(struct link *l, struct link_stats *st)
 	st->oversize = fs->oversize;
 	st->resyncs = fs->resyncs;
 	st->garbage_bytes = fs->garbage_bytes;
+	st->line_error_rate = link_error_rate(fs->frames, fs->resyncs, st->bytes_received);
 	st->cur_payload = l->cur_payload;
 	st->srtt_us = (uint32_t)l->srtt_us;
 	pthread_mutex_unlock(&l->mu);

@@ -89,6 +89,8 @@ struct link_stats {
 	uint64_t bad_header, oversize, resyncs, garbage_bytes;
 	uint64_t retransmissions;	/* DATA frames sent again (all causes) */
 	uint64_t fast_retransmissions;	/* of which triggered by sack */
+	uint64_t probes;		/* tail-loss probes sent (ACKREQ) */
+	uint64_t stalled_frames;	/* partial frames given up: no bytes came */
 	uint64_t duplicates_dropped;
 	uint64_t out_of_window;
 	uint64_t stale_session;
@@ -99,6 +101,9 @@ struct link_stats {
 	uint64_t sessions;		/* sessions established */
 	uint64_t disconnects;		/* sessions lost */
 	uint64_t reopens;		/* transport reopened */
+	/* Byte errors (flipped, lost or extra bytes) per byte received, as the
+	 * frames that failed their checks show them; 0 on a clean line. */
+	double line_error_rate;
 	uint32_t cur_payload;		/* current adaptive DATA payload */
 	uint32_t srtt_us;
 };

@@ -119,6 +119,9 @@ struct link {
 #define LINK_RXQ_FULL(l) ((l)->rxq_n >= LINK_RXQ_MAX || (l)->rxq_bytes >= LINK_RXQ_BYTES_MAX)
 
 int64_t link_now_us(void);
+/* Byte error rate from frames that passed (good) and damaged frames (bad,
+ * runs of garbage) over `bytes` received; 0 when nothing failed. */
+double link_error_rate(uint64_t good, uint64_t bad, uint64_t bytes);
 void *link_io_main(void *arg);
 void link_wake(struct link *l);
 /* Queues an encoded message (takes buf). Lock held; never blocks. */

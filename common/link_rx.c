@@ -288,6 +288,7 @@ void link_parse_frames(struct link *l)
 		/* e.g. the head of a frame cut off when the line died, now
 		 * swallowing the handshake: rescan what follows it */
 		frame_decoder_skip(l->dec);
+		l->st.stalled_frames++;
 		l->last_frame_us = now;
 		while (frame_decoder_next(l->dec, &h, &p) == 1)
 			on_frame(l, &h, p);

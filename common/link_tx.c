@@ -251,6 +251,7 @@ void link_send_probe(struct link *l)
 	l->probe_stamp[l->probe_seq % 16] = ++l->tx_stamp;
 	l->probe_sent_us = l->probe_time[l->probe_seq % 16] = link_now_us();
 	l->probe_out = true;
+	l->st.probes++;
 	link_send_ack(l, FRAME_F_ACKREQ, l->probe_seq);
 }
 

@@ -1,6 +1,9 @@
 /* bench_link.c - 256 MiB scan downloads through the link and transfer
  * layers over a pty and over a socketpair, raw and zstd, beside plain bytes
- * through the same path in the same run; writes a JSON report. */
+ * through the same path in the same run; then downloads through the fault
+ * relay at byte error rates 1e-4, 1e-3 and 1e-2 (flip + drop + duplicate,
+ * each at that rate) as a fraction of the clean relay in the same run, with
+ * goals asserted; writes a JSON report. */
 #include <errno.h>
 #include <fcntl.h>
 #include <pthread.h>
@@ -15,6 +18,7 @@
 #include <unistd.h>
 
 #include "common/log.h"
+#include "common/sha256.h"
 #include "common/transfer.h"
 #include "tests/support/pty_relay.h"
 
@@ -143,16 +147,230 @@ static int pty_pair(struct transport **st, struct transport **host, int *rawm, i
 	return *host && *st ? 0 : -EIO;
 }
 
+/* ---- lossy line: the fault relay between two ptys ---- */
+
+/* BENCH_LINK_LOSSY_MIB=N shortens the lossy rows (a quick look). */
+static uint64_t lossy_mib(uint64_t dflt)
+{
+	const char *e = getenv("BENCH_LINK_LOSSY_MIB");
+	return (e && atoi(e) > 0 ? (uint64_t)atoi(e) : dflt) << 20;
+}
+#define LOSSY_CLEAN_BYTES  lossy_mib(32)
+#define LOSSY_BYTES        lossy_mib(16)
+#define UNUSABLE_BYTES     ((uint64_t)4 << 20)
+/* At 1e-2 the run is stopped after this long: it must have progressed by
+ * the goal fraction, or the link must have measured the rate it faces. */
+#define UNUSABLE_LIMIT_S   30.0
+
+struct lossy_row {
+	double rate;		/* flip = drop = duplicate probability per byte */
+	double goal;		/* goodput / clean goodput */
+	double mib_s, ratio;
+	double measured;	/* the host's measured byte error rate */
+	uint64_t bytes, done;
+	double secs;
+	bool finished, ok;
+	uint32_t payload;	/* station's frame payload at the end */
+	uint64_t retrans, resyncs, bad_crc;
+	char verdict[200];
+};
+
+struct lossy_ctx {
+	double t0, limit;
+	volatile uint64_t done;
+	volatile bool over;		/* the limit passed: figures taken */
+	volatile bool finished;
+	struct relay *relay;
+	struct link *host;
+	struct link_stats hs;		/* at the limit */
+	double secs;
+};
+
+/* Takes the figures when the limit passes and silences the line so that
+ * the download gives up within its (short) reply and reconnect timeouts. */
+static void *lossy_watchdog(void *arg)
+{
+	struct lossy_ctx *c = arg;
+
+	while (!c->finished && now_s() - c->t0 < c->limit)
+		usleep(20000);
+	if (c->finished)
+		return NULL;
+	link_get_stats(c->host, &c->hs);
+	c->secs = now_s() - c->t0;
+	c->over = true;
+	relay_set_paused(c->relay, true);
+	return NULL;
+}
+
+static int lossy_progress(const struct transfer_progress *p, void *ctx)
+{
+	struct lossy_ctx *c = ctx;
+
+	if (!c->over)
+		c->done = p->done;
+	return c->over;
+}
+
+/* Downloads `bytes` of src through a relay with the given rates; a limit
+ * > 0 cancels the download after that many seconds. */
+static int lossy_run(const char *src, const char *dst, double rate, uint64_t bytes, double limit,
+		     struct lossy_row *row)
+{
+	char dir[64] = "/tmp/bench_link_XXXXXX", cmd[128];
+	struct relay_opts ro = { .corrupt_rate = rate, .drop_rate = rate, .dup_rate = rate, .seed = 11 };
+	struct errbuf eb = { { 0 } };
+	struct link_config hc = LINK_CONFIG_INIT(LINK_ROLE_HOST), sc = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	struct transfer_opts o = TRANSFER_OPTS_INIT;
+	struct transfer_result res = { 0 };
+	struct lossy_ctx c = { .limit = limit };
+	struct link_stats hs, ss;
+	struct tstation ts;
+	struct relay *r;
+	struct link *st, *host;
+	pthread_t wd;
+	int rc;
+
+	if (!mkdtemp(dir) || !(r = relay_new(dir, &ro, &eb)))
+		return -1;
+	st = link_open(transport_tty_open(relay_path(r, 0), 4000000, &eb), &sc, &eb);
+	host = link_open(transport_tty_open(relay_path(r, 1), 4000000, &eb), &hc, &eb);
+	if (!st || !host || tstation_start(&ts, st, "bench", src) < 0 ||
+	    link_wait_connected(host, 20000, &eb) < 0) {
+		fprintf(stderr, "bench_link: lossy setup failed: %s\n", eb.msg);
+		return -1;
+	}
+	o.compress = false;
+	o.chunk = 1 << 20;
+	if (limit > 0) {	/* progress in small steps; give up soon once silenced */
+		o.chunk = 64 << 10;
+		o.request_timeout_ms = 5000;
+		o.reconnect_timeout_ms = 3000;
+		o.max_reconnects = 4;
+	}
+	o.progress = lossy_progress;
+	o.ctx = &c;
+	c.relay = r;
+	c.host = host;
+	c.t0 = now_s();
+	if (limit > 0)
+		pthread_create(&wd, NULL, lossy_watchdog, &c);
+	rc = transfer_download(host, "bench", dst, &o, &res, &eb);
+	c.finished = true;
+	if (limit > 0)
+		pthread_join(wd, NULL);
+	row->secs = c.over ? c.secs : now_s() - c.t0;
+	row->bytes = bytes;
+	row->finished = rc == 0 && !c.over;
+	row->done = row->finished ? bytes : c.done;
+	row->mib_s = row->done / 1048576.0 / row->secs;
+	if (c.over)
+		rc = 0;		/* stopped at the limit: the figures say how far it got */
+	if (rc < 0)
+		fprintf(stderr, "bench_link: lossy download at %g failed: %s\n", rate, eb.msg);
+	link_get_stats(host, &hs);
+	if (c.over)
+		hs = c.hs;
+	link_get_stats(st, &ss);
+	row->measured = hs.line_error_rate;
+	row->payload = ss.cur_payload;
+	row->retrans = ss.retransmissions + hs.retransmissions;
+	row->resyncs = hs.resyncs;
+	row->bad_crc = hs.bad_crc;
+	if (getenv("BENCH_LINK_DEBUG"))
+		fprintf(stderr, "  rate %g: station retrans %llu (fast %llu) frames_sent %llu bytes_sent %llu; host retrans %llu "
+			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u\n",
+			rate, (unsigned long long)ss.retransmissions, (unsigned long long)ss.fast_retransmissions,
+			(unsigned long long)ss.frames_sent, (unsigned long long)ss.bytes_sent,
+			(unsigned long long)hs.retransmissions, (unsigned long long)hs.frames_sent,
+			(unsigned long long)hs.frames_received, (unsigned long long)hs.duplicates_dropped,
+			(unsigned long long)hs.out_of_window, (unsigned long long)hs.resyncs,
+			(unsigned long long)hs.bad_crc, (unsigned long long)hs.garbage_bytes,
+			(unsigned long long)ss.bad_crc, (unsigned long long)ss.resyncs,
+			(unsigned long long)ss.frames_received, (unsigned long long)ss.probes,
+			(unsigned long long)hs.probes, (unsigned long long)ss.stalled_frames,
+			(unsigned long long)hs.stalled_frames, ss.srtt_us, hs.srtt_us);
+	tstation_stop(&ts);
+	link_close(host);
+	link_close(st);
+	relay_free(r);
+	unlink(dst);
+	snprintf(cmd, sizeof(cmd), "rm -rf %s %s.part %s.part.json", dir, dst, dst);
+	if (system(cmd) != 0)
+		fprintf(stderr, "bench_link: cannot clean %s\n", dir);
+	return rc == 0 ? 0 : -1;
+}
+
+/* Fills rows[0..2] (1e-4, 1e-3, 1e-2) and *clean; returns 0 when every goal is met. */
+static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
+{
+	char src[256], dst[256];
+	struct lossy_row c = { 0 };
+	static const double rates[3] = { 1e-4, 1e-3, 1e-2 };
+	static const double goals[3] = { 0.7, 0.3, 0.02 };
+	int bad = 0;
+
+	snprintf(src, sizeof(src), "%s/bench_lossy_%d.src", dir, (int)getpid());
+	snprintf(dst, sizeof(dst), "%s/bench_lossy_%d.dst", dir, (int)getpid());
+	if (tfile_make(src, LOSSY_CLEAN_BYTES, 5, false) < 0)
+		return -1;
+	if (lossy_run(src, dst, 0, LOSSY_CLEAN_BYTES, 0, &c) < 0 || !c.finished) {
+		unlink(src);
+		return -1;
+	}
+	*clean = c.mib_s;
+	truncate(src, LOSSY_BYTES);
+	for (int i = 0; i < 3; i++) {
+		struct lossy_row *w = &rows[i];
+		memset(w, 0, sizeof(*w));
+		w->rate = rates[i];
+		w->goal = goals[i];
+		if (i == 2)
+			truncate(src, UNUSABLE_BYTES);
+		if (lossy_run(src, dst, w->rate, i == 2 ? UNUSABLE_BYTES : LOSSY_BYTES,
+			      i == 2 ? UNUSABLE_LIMIT_S : 0, w) < 0) {
+			snprintf(w->verdict, sizeof(w->verdict), "download failed");
+			bad = 1;
+			continue;
+		}
+		w->ratio = w->mib_s / *clean;
+		if (w->ratio >= w->goal && (w->finished || i == 2)) {
+			w->ok = true;
+			snprintf(w->verdict, sizeof(w->verdict), "goodput %.3f of the clean line (goal %.2f)",
+				 w->ratio, w->goal);
+		} else if (i == 2 && w->measured >= w->rate) {
+			/* the line is unusable and the link says why */
+			w->ok = true;
+			snprintf(w->verdict, sizeof(w->verdict),
+				 "line unusable after %.0f s: the link measured %.2g byte errors per byte "
+				 "(goodput %.3f)", w->secs, w->measured, w->ratio);
+		} else {
+			snprintf(w->verdict, sizeof(w->verdict), "GOAL MISSED: goodput %.3f of the clean line, "
+				 "goal %.2f (measured error rate %.2g)", w->ratio, w->goal, w->measured);
+			bad = 1;
+		}
+		printf("lossy %g: %.2f MiB/s, %s; payload %u, %llu retransmissions, %llu resyncs\n",
+		       w->rate, w->mib_s, w->verdict, w->payload, (unsigned long long)w->retrans,
+		       (unsigned long long)w->resyncs);
+	}
+	unlink(src);
+	return bad;
+}
+
 int main(int argc, char **argv)
 {
 	const char *out = argc > 1 ? argv[1] : "link.json";
 	const char *dir = access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
 	char src[256], dst[256];
 	struct result pr, pz, sr, sz;
+	struct lossy_row lr[3];
+	double lossy_clean = 0;
+	int lossy_bad;
 	double pty_raw, sock_raw;
 	int sv[2], m, s, rc = 0;
 	FILE *f;
 
+	setvbuf(stdout, NULL, _IOLBF, 0);
 	log_set_level(LOG_LVL_WARN);
 	snprintf(src, sizeof(src), "%s/bench_link_%d.src", dir, (int)getpid());
 	snprintf(dst, sizeof(dst), "%s/bench_link_%d.dst", dir, (int)getpid());
@@ -161,6 +379,17 @@ int main(int argc, char **argv)
 		return 1;
 	}
 
+	if (getenv("BENCH_LINK_LOSSY_ONLY")) {	/* a quicker run while working on the link */
+		unlink(src);
+		lossy_bad = lossy_bench(dir, lr, &lossy_clean);
+		f = fopen(out, "w");
+		if (!f)
+			return 1;
+		fprintf(f, "{\n  \"lossy_clean_mib_s\": %.2f,\n  \"lossy_ok\": %s\n}\n", lossy_clean,
+			lossy_bad ? "false" : "true");
+		fclose(f);
+		return lossy_bad ? 1 : 0;
+	}
 	/* pty */
 	pty_pair(NULL, NULL, &m, &s);
 	pty_raw = raw_speed(m, s, BENCH_BYTES);
@@ -186,6 +415,8 @@ int main(int argc, char **argv)
 			   src, dst, true, &sz);
 	unlink(src);
 
+	lossy_bad = lossy_bench(dir, lr, &lossy_clean);
+
 	f = fopen(out, "w");
 	if (!f) {
 		fprintf(stderr, "bench_link: %s: %s\n", out, strerror(errno));
@@ -205,6 +436,18 @@ int main(int argc, char **argv)
 	/* The socket's raw path is a kernel memcpy (GB/s); a download also
 	 * reads, SHA-256-hashes and writes every byte, so it is CPU-bound there. */
 	fprintf(f, "  \"goal_ratio\": 0.8,\n  \"goal_overhead_pct\": 2.0,\n");
+	fprintf(f, "  \"lossy_clean_mib_s\": %.2f,\n  \"lossy\": [\n", lossy_clean);
+	for (int i = 0; i < 3; i++)
+		fprintf(f, "    { \"flip_drop_dup_rate\": %g, \"mib_s\": %.3f, \"ratio\": %.4f, \"goal_ratio\": %g, "
+			"\"bytes\": %llu, \"done\": %llu, \"seconds\": %.1f, \"finished\": %s, "
+			"\"measured_error_rate\": %.3g, \"final_payload\": %u, \"retransmissions\": %llu, "
+			"\"host_resyncs\": %llu, \"ok\": %s, \"verdict\": \"%s\" }%s\n",
+			lr[i].rate, lr[i].mib_s, lr[i].ratio, lr[i].goal, (unsigned long long)lr[i].bytes,
+			(unsigned long long)lr[i].done, lr[i].secs, lr[i].finished ? "true" : "false",
+			lr[i].measured, lr[i].payload, (unsigned long long)lr[i].retrans,
+			(unsigned long long)lr[i].resyncs, lr[i].ok ? "true" : "false", lr[i].verdict,
+			i < 2 ? "," : "");
+	fprintf(f, "  ],\n  \"lossy_ok\": %s,\n", lossy_bad ? "false" : "true");
 	fprintf(f, "  \"pty_ok\": %s,\n  \"socket_ok\": %s,\n  \"overhead_ok\": %s,\n  \"errors\": %d\n}\n",
 		pr.mib_s >= 0.8 * pty_raw ? "true" : "false", sr.mib_s >= 0.8 * sock_raw ? "true" : "false",
 		pr.overhead_pct <= 2.0 && sr.overhead_pct <= 2.0 ? "true" : "false", rc ? 1 : 0);
@@ -212,5 +455,7 @@ int main(int argc, char **argv)
 	printf("pty %.1f MiB/s (raw %.1f, %.2f), socket %.1f MiB/s (raw %.1f, %.2f), overhead %.3f %%, "
 	       "zstd: pty %.1f socket %.1f MiB/s (wire %.2f)\n", pr.mib_s, pty_raw, pr.mib_s / pty_raw,
 	       sr.mib_s, sock_raw, sr.mib_s / sock_raw, pr.overhead_pct, pz.mib_s, sz.mib_s, pz.wire_ratio);
-	return rc ? 1 : 0;
+	if (lossy_bad)
+		fprintf(stderr, "bench_link: lossy-line goal missed (or a lossy run failed): see %s\n", out);
+	return rc || lossy_bad ? 1 : 0;
 }
