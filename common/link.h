@@ -52,7 +52,11 @@
 #include "common/msg.h"
 #include "common/transport.h"
 
-#define LINK_WINDOW          128	/* outstanding DATA frames */
+/* Outstanding DATA frames: enough small frames to fill a fast line when
+ * byte loss keeps frames small; LINK_WINDOW_BYTES bounds the payload bytes
+ * they hold (sender in flight, receiver held out of order). */
+#define LINK_WINDOW          1024
+#define LINK_WINDOW_BYTES    (8u * 1024 * 1024)
 #define LINK_MIN_PAYLOAD     256	/* adaptive frame size floor */
 #define LINK_CAP_ZSTD        (1u << 0)
 

@@ -12,8 +12,8 @@
 #include "common/log.h"
 
 struct link_txslot {
-	uint8_t *frame;		/* encoded frame, FRAME_MAX_BYTES capacity */
-	size_t len;
+	uint8_t *frame;		/* encoded frame, `cap` bytes allocated */
+	size_t len, cap;
 	bool used, sacked;
 	unsigned tries;		/* transmissions so far */
 	uint64_t stamp;		/* order of the last transmission in the stream */
@@ -71,6 +71,7 @@ struct link {
 	size_t txq_bytes;
 	struct link_txslot tx[LINK_WINDOW];
 	uint16_t tx_base, tx_next;	/* oldest unacked, next to assign */
+	size_t tx_bytes;		/* payload bytes of the unacked frames */
 	uint64_t tx_stamp;
 	uint32_t cur_payload, max_payload;
 	int64_t srtt_us, rttvar_us;
@@ -90,6 +91,7 @@ struct link {
 	/* receive */
 	struct link_rxslot rx[LINK_WINDOW];
 	uint16_t rx_next;
+	size_t rx_held_bytes;		/* payload bytes held in rx slots */
 	uint8_t *asm_buf;
 	size_t asm_len, asm_cap, asm_hint;
 	bool asm_discard;

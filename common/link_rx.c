@@ -131,6 +131,7 @@ void link_advance(struct link *l)
 		if (!s->used || LINK_RXQ_FULL(l))
 			break;
 		deliver(l, s->data, s->len, s->flags);
+		l->rx_held_bytes -= s->len;
 		free(s->data);
 		s->data = NULL;
 		s->used = false;
@@ -161,10 +162,19 @@ static bool on_piece(struct link *l, struct link_rxslot *s, const struct frame_h
 		return false;
 	}
 	if (!s->partial || s->len != total) {
+		if (s->partial)
+			l->rx_held_bytes -= s->len;
+		s->partial = false;
 		free(s->data);
+		s->data = NULL;
+		if (l->rx_held_bytes + total > LINK_WINDOW_BYTES + FRAME_MAX_PAYLOAD) {
+			l->st.out_of_window++;	/* beyond what a sender may have in flight */
+			return false;
+		}
 		s->data = malloc(total);
 		if (!s->data)
 			return false;
+		l->rx_held_bytes += total;
 		s->partial = true;
 		s->len = total;
 		memset(s->have, 0, sizeof(s->have));
@@ -209,6 +219,7 @@ static void on_data(struct link *l, const struct frame_hdr *h, const uint8_t *p)
 		return;
 	}
 	if (s->partial) {	/* a whole copy makes the pieces moot */
+		l->rx_held_bytes -= s->len;
 		free(s->data);
 		s->data = NULL;
 		s->partial = false;
@@ -220,11 +231,16 @@ static void on_data(struct link *l, const struct frame_hdr *h, const uint8_t *p)
 		link_advance(l);
 		return;
 	}
+	if (l->rx_held_bytes + h->len > LINK_WINDOW_BYTES + FRAME_MAX_PAYLOAD) {
+		l->st.out_of_window++;	/* beyond what a sender may have in flight */
+		return;
+	}
 	if (LINK_RXQ_FULL(l))
 		l->st.rx_overflow++;	/* held until the application reads */
 	s->data = malloc(h->len ? h->len : 1);
 	if (!s->data)
 		return;
+	l->rx_held_bytes += h->len;
 	memcpy(s->data, p, h->len);
 	s->len = h->len;
 	s->flags = h->flags;
@@ -253,8 +269,12 @@ static void on_frame(struct link *l, const struct frame_hdr *h, const uint8_t *p
 			if (h->seq == l->probe_seq)
 				l->probe_out = false;
 		}
-		if (h->type == FRAME_ACK && h->len == LINK_SACK_BYTES) {
-			link_on_ack(l, h->ack, p, LINK_WINDOW - 1, known, h->flags & FRAME_F_HELD);
+		if (h->type == FRAME_ACK && h->len >= 4 && h->len <= LINK_SACK_BYTES) {
+			/* a pure ACK's bitmap covers the whole window: bytes beyond
+			 * its length are zero (nothing later arrived) */
+			uint8_t bm[LINK_SACK_BYTES] = { 0 };
+			memcpy(bm, p, h->len);
+			link_on_ack(l, h->ack, bm, LINK_WINDOW - 1, known, h->flags & FRAME_F_HELD);
 		} else {
 			uint8_t b4[4] = { (uint8_t)h->sack, (uint8_t)(h->sack >> 8),
 					  (uint8_t)(h->sack >> 16), (uint8_t)(h->sack >> 24) };

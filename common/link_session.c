@@ -110,7 +110,9 @@ void link_reset_window(struct link *l)
 		l->rx[i].partial = false;
 	}
 	l->tx_base = l->tx_next = 0;
+	l->tx_bytes = 0;
 	l->rx_next = 0;
+	l->rx_held_bytes = 0;
 	l->asm_len = 0;
 	l->asm_discard = false;
 	l->ack_pending = false;

@@ -22,6 +22,8 @@
 /* Bytes queued for writing beyond which no new frame is built: enough to
  * keep the line busy, small enough that acks and probes are not delayed. */
 #define OUT_HIGH(l)          (4 * (size_t)(l)->cur_payload + 4096)
+/* A sent frame's buffer is kept for the slot's next frame up to this size. */
+#define SLOT_KEEP_BYTES      8192
 
 void link_rtt_sample(struct link *l, int64_t r)
 {
@@ -161,13 +163,21 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
 		if (!s->used)
 			continue;
-		if (s->tries == 1) {
+		/* An ack is news about a frame only if no sack told of it
+		 * before: a frame held behind a hole would inflate the RTT. */
+		if (s->tries == 1 && !s->sacked)
 			link_rtt_sample(l, now - s->sent_us);
+		if (s->tries == 1)
 			estimate(l, s->len, false);
-		}
 		if (s->first_stamp > newest)
 			newest = s->first_stamp;
 		s->used = false;
+		l->tx_bytes -= s->len - FRAME_OVERHEAD;
+		if (s->cap > SLOT_KEEP_BYTES) {	/* big frames: do not keep a window of them */
+			free(s->frame);
+			s->frame = NULL;
+			s->cap = 0;
+		}
 	}
 	l->tx_base = ack;
 	if (d)
@@ -188,6 +198,8 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 			continue;
 		s = &l->tx[(uint16_t)(l->tx_base + off) % LINK_WINDOW];
 		if (s->used) {
+			if (!s->sacked && s->tries == 1)
+				link_rtt_sample(l, now - s->sent_us);
 			s->sacked = true;
 			if (s->first_stamp > newest)
 				newest = s->first_stamp;
@@ -205,7 +217,7 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 void link_fill_window(struct link *l)
 {
 	while (l->txq_head && (uint16_t)(l->tx_next - l->tx_base) < LINK_WINDOW &&
-	       link_out_pending(l) < OUT_HIGH(l)) {
+	       l->tx_bytes < LINK_WINDOW_BYTES && link_out_pending(l) < OUT_HIGH(l)) {
 		struct link_txmsg *m = l->txq_head;
 		struct link_txslot *s = &l->tx[l->tx_next % LINK_WINDOW];
 		size_t left = m->len - m->off;
@@ -217,9 +229,14 @@ void link_fill_window(struct link *l)
 		};
 		long k;
 
-		if (!s->frame && !(s->frame = malloc(FRAME_MAX_BYTES)))
-			return;
-		k = frame_encode(&h, m->buf + m->off, s->frame, FRAME_MAX_BYTES);
+		if (s->cap < n + FRAME_OVERHEAD) {
+			uint8_t *q = realloc(s->frame, n + FRAME_OVERHEAD);
+			if (!q)
+				return;
+			s->frame = q;
+			s->cap = n + FRAME_OVERHEAD;
+		}
+		k = frame_encode(&h, m->buf + m->off, s->frame, s->cap);
 		if (k < 0 || link_out_append(l, s->frame, (size_t)k) < 0)
 			return;
 		l->ack_pending = false;
@@ -231,6 +248,7 @@ void link_fill_window(struct link *l)
 		s->sent_us = link_now_us();
 		s->rto_us = base_rto(l);
 		l->tx_next++;
+		l->tx_bytes += n;
 		l->st.payload_sent += n;
 		m->off += n;
 		if (m->off == m->len) {

@@ -73,11 +73,14 @@ static void full_sack(const struct link *l, uint8_t out[LINK_SACK_BYTES])
 void link_send_ack(struct link *l, uint8_t flags, uint16_t seq)
 {
 	uint8_t bm[LINK_SACK_BYTES];
+	size_t n = LINK_SACK_BYTES;
 
 	full_sack(l, bm);
+	while (n > 4 && !bm[n - 1])
+		n--;		/* trailing zeros are implied: short acks survive a bad line */
 	if (l->rx[l->rx_next % LINK_WINDOW].used)
 		flags |= FRAME_F_HELD;	/* seq `ack` is here, waiting for queue room */
-	link_send_ctl_seq(l, FRAME_ACK, flags, seq, bm, sizeof(bm));
+	link_send_ctl_seq(l, FRAME_ACK, flags, seq, bm, n);
 }
 
 void link_send_ctl(struct link *l, uint8_t type, uint8_t flags, const uint8_t *payload, size_t len)

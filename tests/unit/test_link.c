@@ -314,7 +314,7 @@ static void test_bad_messages_and_sequence(void **state)
 	}
 	/* a duplicate of seq 1, a frame far out of the window, a stale session */
 	raw_send(&r, FRAME_DATA, 1, 0, bad, sizeof(bad));
-	raw_send(&r, FRAME_DATA, 1000, 0, bad, sizeof(bad));
+	raw_send(&r, FRAME_DATA, (uint16_t)(LINK_WINDOW + 100), 0, bad, sizeof(bad));
 	r.session = 0x9999;
 	raw_send(&r, FRAME_DATA, 2, 0, bad, sizeof(bad));
 	r.session = 0x4242;
