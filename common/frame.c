@@ -163,9 +163,11 @@ size_t frame_decoder_feed(struct frame_decoder *d, const void *data, size_t n)
 	return n;
 }
 
-/* Skips one byte as garbage (counting a run once). */
+/* Skips one byte as garbage (counting a run once) after a frame failed a
+ * check: each failure is a damaged frame. */
 static void skip_byte(struct frame_decoder *d)
 {
+	d->st.damaged++;
 	if (!d->in_garbage) {
 		d->st.resyncs++;
 		d->in_garbage = 1;
@@ -183,8 +185,15 @@ int frame_decoder_next(struct frame_decoder *d, struct frame_hdr *h, const uint8
 		int rc;
 
 		if (avail < 2) {
-			if (avail == 1 && p[0] != FRAME_SYNC0)
-				skip_byte(d);
+			if (avail == 1 && p[0] != FRAME_SYNC0) {
+				if (!d->in_garbage) {
+					d->st.resyncs++;
+					d->st.damaged++;
+					d->in_garbage = 1;
+				}
+				d->st.garbage_bytes++;
+				d->start++;
+			}
 			if (d->start == d->end)
 				d->start = d->end = 0;
 			return 0;
@@ -195,6 +204,7 @@ int frame_decoder_next(struct frame_decoder *d, struct frame_hdr *h, const uint8
 			size_t skip = s ? (size_t)(s - p) : avail;
 			if (!d->in_garbage) {
 				d->st.resyncs++;
+				d->st.damaged++;	/* a frame whose sync was hit */
 				d->in_garbage = 1;
 			}
 			d->st.garbage_bytes += skip;

@@ -67,6 +67,7 @@ struct frame_stats {
 	uint64_t bad_header;	/* version/type/flags */
 	uint64_t oversize;	/* len > FRAME_MAX_PAYLOAD */
 	uint64_t resyncs;	/* runs of garbage skipped */
+	uint64_t damaged;	/* frames that failed a check or lost their start */
 	uint64_t garbage_bytes;
 };
 

@@ -229,7 +229,7 @@ void link_get_stats(struct link *l, struct link_stats *st)
 	st->oversize = fs->oversize;
 	st->resyncs = fs->resyncs;
 	st->garbage_bytes = fs->garbage_bytes;
-	st->line_error_rate = link_error_rate(fs->frames, fs->resyncs, st->bytes_received);
+	st->line_error_rate = link_error_rate(fs->frames, fs->damaged, st->bytes_received);
 	st->cur_payload = l->cur_payload;
 	st->srtt_us = (uint32_t)l->srtt_us;
 	pthread_mutex_unlock(&l->mu);

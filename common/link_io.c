@@ -170,6 +170,7 @@ void *link_io_main(void *arg)
 
 		pthread_mutex_lock(&l->mu);
 		link_parse_frames(l);
+		link_watch_line(l);
 		if (l->state == LINK_UP)
 			link_advance(l);
 		if (rc < 0 && !l->stop) {

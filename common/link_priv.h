@@ -104,6 +104,10 @@ struct link {
 
 	int64_t last_rx_us, last_syn_us, last_keepalive_us, reopen_at_us;
 	int64_t last_frame_us;		/* last good frame or decoder progress */
+	/* line watch: the byte error rate measured over recent periods */
+	int64_t watch_us, unusable_said_us;
+	uint64_t watch_frames, watch_damaged, watch_bytes;
+	double line_rate;		/* latest period's byte error rate */
 	int reopen_backoff_ms;
 
 	uint32_t next_req_id;
@@ -160,6 +164,9 @@ int64_t link_run_timers(struct link *l);
 void link_send_probe(struct link *l);
 /* link_rx.c */
 void link_parse_frames(struct link *l);
+/* Measures the line's byte error rate every few seconds; logs it (info) and
+ * says once per period when the line is unusable (warn). */
+void link_watch_line(struct link *l);
 void link_advance(struct link *l);
 
 #endif

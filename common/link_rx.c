@@ -2,6 +2,7 @@
  * delivery, reassembly and routing of messages to waiters and the queue. */
 #include <errno.h>
 #include <inttypes.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -287,6 +288,51 @@ static void on_frame(struct link *l, const struct frame_hdr *h, const uint8_t *p
 	}
 	if (h->type == FRAME_DATA)
 		on_data(l, h, p);
+}
+
+/* The line watch: a period ends after WATCH_US with at least WATCH_MIN
+ * damaged frames (or after 4 x WATCH_US); the line is unusable when even a
+ * minimum-size frame arrives intact less than UNUSABLE_INTACT of the time. */
+#define WATCH_US          2000000
+#define WATCH_MIN         16
+#define UNUSABLE_INTACT   0.05
+#define UNUSABLE_REPEAT_US 10000000
+
+void link_watch_line(struct link *l)
+{
+	const struct frame_stats *fs = frame_decoder_stats(l->dec);
+	int64_t now = link_now_us();
+	uint64_t good, bad, bytes;
+	double intact;
+
+	if (!l->watch_us) {
+		l->watch_us = now;
+		return;
+	}
+	good = fs->frames - l->watch_frames;
+	bad = fs->damaged - l->watch_damaged;
+	bytes = l->st.bytes_received - l->watch_bytes;
+	if (now - l->watch_us < WATCH_US || (bad < WATCH_MIN && now - l->watch_us < 4 * WATCH_US))
+		return;
+	l->line_rate = link_error_rate(good, bad, bytes);
+	l->watch_us = now;
+	l->watch_frames = fs->frames;
+	l->watch_damaged = fs->damaged;
+	l->watch_bytes = l->st.bytes_received;
+	if (!bad)
+		return;
+	intact = exp(-l->line_rate * (LINK_MIN_PAYLOAD + FRAME_OVERHEAD));
+	log_info("link %s: line errors: %.2g per byte measured (%llu of %llu frames damaged), "
+		 "frames of %u bytes, %llu retransmissions", transport_name(l->t), l->line_rate,
+		 (unsigned long long)bad, (unsigned long long)(good + bad), l->cur_payload,
+		 (unsigned long long)l->st.retransmissions);
+	if (intact < UNUSABLE_INTACT && bad >= WATCH_MIN &&
+	    (!l->unusable_said_us || now - l->unusable_said_us >= UNUSABLE_REPEAT_US)) {
+		l->unusable_said_us = now;
+		log_warn("link %s: line unusable: %.2g byte errors per byte measured; even a %u-byte "
+			 "frame arrives intact only %.2g %% of the time (check the cable)",
+			 transport_name(l->t), l->line_rate, LINK_MIN_PAYLOAD + FRAME_OVERHEAD, 100 * intact);
+	}
 }
 
 /* A partial frame that makes no progress for this long is given up. */

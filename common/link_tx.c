@@ -298,8 +298,11 @@ int64_t link_run_timers(struct link *l)
 	if (l->state != LINK_UP)
 		return next < 0 ? 0 : next;
 	if (now - l->last_rx_us >= (int64_t)l->cfg.dead_ms * 1000) {
-		link_session_lost(l, l->cfg.role == LINK_ROLE_HOST && l->t->reopen,
-			     "no answer from the peer");
+		char why[128] = "no answer from the peer";
+		if (l->line_rate > 0)
+			snprintf(why, sizeof(why), "no answer from the peer (the line measured %.2g byte "
+				 "errors per byte)", l->line_rate);
+		link_session_lost(l, l->cfg.role == LINK_ROLE_HOST && l->t->reopen, why);
 		return 0;
 	}
 	if (l->cfg.role == LINK_ROLE_HOST) {

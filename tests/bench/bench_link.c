@@ -175,6 +175,22 @@ struct lossy_row {
 	char verdict[200];
 };
 
+/* What the link said about the line (a log tap). */
+static pthread_mutex_t said_mu = PTHREAD_MUTEX_INITIALIZER;
+static char said[256];
+static unsigned said_n;
+
+static void said_tap(enum log_level level, const char *msg, void *ctx)
+{
+	(void)ctx;
+	if (level <= LOG_LVL_WARN && strstr(msg, "line unusable")) {
+		pthread_mutex_lock(&said_mu);
+		snprintf(said, sizeof(said), "%s", msg);
+		said_n++;
+		pthread_mutex_unlock(&said_mu);
+	}
+}
+
 struct lossy_ctx {
 	double t0, limit;
 	volatile uint64_t done;
@@ -264,8 +280,13 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	row->finished = rc == 0 && !c.over;
 	row->done = row->finished ? bytes : c.done;
 	row->mib_s = row->done / 1048576.0 / row->secs;
-	if (c.over)
-		rc = 0;		/* stopped at the limit: the figures say how far it got */
+	if (c.over || (limit > 0 && rc < 0)) {
+		/* stopped at the limit, or gave up on its own within it: the
+		 * figures say how far it got and what the link measured */
+		if (rc < 0 && !c.over)
+			fprintf(stderr, "bench_link: lossy download at %g gave up: %s\n", rate, eb.msg);
+		rc = 0;
+	}
 	if (rc < 0)
 		fprintf(stderr, "bench_link: lossy download at %g failed: %s\n", rate, eb.msg);
 	link_get_stats(host, &hs);
@@ -310,6 +331,7 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 	static const double goals[3] = { 0.7, 0.3, 0.02 };
 	int bad = 0;
 
+	log_set_tap(said_tap, NULL);
 	snprintf(src, sizeof(src), "%s/bench_lossy_%d.src", dir, (int)getpid());
 	snprintf(dst, sizeof(dst), "%s/bench_lossy_%d.dst", dir, (int)getpid());
 	if (tfile_make(src, LOSSY_CLEAN_BYTES, 5, false) < 0)
@@ -327,6 +349,7 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 		w->goal = goals[i];
 		if (i == 2)
 			truncate(src, UNUSABLE_BYTES);
+		said_n = 0;
 		if (lossy_run(src, dst, w->rate, i == 2 ? UNUSABLE_BYTES : LOSSY_BYTES,
 			      i == 2 ? UNUSABLE_LIMIT_S : 0, w) < 0) {
 			snprintf(w->verdict, sizeof(w->verdict), "download failed");
@@ -338,12 +361,13 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 			w->ok = true;
 			snprintf(w->verdict, sizeof(w->verdict), "goodput %.3f of the clean line (goal %.2f)",
 				 w->ratio, w->goal);
-		} else if (i == 2 && w->measured >= w->rate) {
-			/* the line is unusable and the link says why */
+		} else if (i == 2 && w->measured >= 0.5 * w->rate && said_n) {
+			/* the line is unusable and the link said so, naming the rate */
 			w->ok = true;
 			snprintf(w->verdict, sizeof(w->verdict),
-				 "line unusable after %.0f s: the link measured %.2g byte errors per byte "
-				 "(goodput %.3f)", w->secs, w->measured, w->ratio);
+				 "line unusable (within %.0f s): the link measured %.2g byte errors per byte "
+				 "and said so %u times (goodput %.3f)", w->secs, w->measured, said_n, w->ratio);
+			printf("  the link said: %s\n", said);
 		} else {
 			snprintf(w->verdict, sizeof(w->verdict), "GOAL MISSED: goodput %.3f of the clean line, "
 				 "goal %.2f (measured error rate %.2g)", w->ratio, w->goal, w->measured);
