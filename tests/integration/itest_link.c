@@ -1,6 +1,9 @@
 /* itest_link.c - the link over real ptys through a fault-injecting relay:
  * a 64 MiB download with 1 byte in 1000 corrupted and 3 line cuts must
- * arrive with the same SHA-256; drops, duplicates and delays likewise. */
+ * arrive with the same SHA-256; drops, duplicates and delays likewise; a
+ * hostile line (flips, drops and duplicates of 1 byte in 1000 each, and
+ * cuts) within a time bound, with the error rate the link measured checked
+ * against the relay's own count. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -66,8 +69,12 @@ static void *cutter(void *arg)
 	return NULL;
 }
 
+/* A hostile line must not take longer than this for 8 MiB (a hang
+ * detector, not a speed goal: the speed is make bench-link's). */
+#define HOSTILE_LIMIT_S 150.0
+
 static void run_case(const char *label, const struct relay_opts *ro, uint64_t size, int cuts, bool compress,
-		     bool pause)
+		     bool pause, double limit_s)
 {
 	struct run r = { .cuts = cuts, .pause = pause };
 	struct errbuf eb = { { 0 } };
@@ -143,6 +150,17 @@ static void run_case(const char *label, const struct relay_opts *ro, uint64_t si
 		assert_true(rs.duplicated > 0);
 	assert_int_equal(rs.cuts, pause ? 0 : (uint64_t)cuts);
 	assert_true(hs.sessions >= (uint64_t)cuts + 1);
+	if (limit_s > 0) {
+		/* the byte errors the relay made, per byte it forwarded, against
+		 * what the host's link measured from the frames that failed */
+		double truth = (double)(rs.corrupted + rs.dropped + rs.duplicated) /
+			       (double)(rs.bytes[0] + rs.bytes[1]);
+		printf("checked: %s: %.1f s within the %.0f s bound; the host measured %.3g byte errors per "
+		       "byte, the relay made %.3g\n", label, secs, limit_s, hs.line_error_rate, truth);
+		assert_true(secs < limit_s);
+		assert_true(hs.line_error_rate > 0.5 * truth);
+		assert_true(hs.line_error_rate < 2.0 * truth);
+	}
 	if (pause)
 		printf("  dead line: host dropped %llu stale-session frames after it came back\n",
 		       (unsigned long long)(hs.stale_session + ss.stale_session));
@@ -162,7 +180,7 @@ static void test_corrupt_and_cut(void **state)
 	(void)state;
 	int cuts = getenv("ITEST_LINK_CUTS") ? atoi(getenv("ITEST_LINK_CUTS")) : 3;
 
-	run_case("1/1000 corrupted bytes, 3 cuts", &ro, mib << 20, cuts, false, false);
+	run_case("1/1000 corrupted bytes, 3 cuts", &ro, mib << 20, cuts, false, false, 0);
 }
 
 static void test_drop_dup_delay(void **state)
@@ -171,7 +189,7 @@ static void test_drop_dup_delay(void **state)
 				 .delay_rate = 0.01, .delay_us = 20000, .seed = 7 };
 
 	(void)state;
-	run_case("dropped, duplicated, corrupted bytes and delays, zstd, 1 cut", &ro, 8u << 20, 1, true, false);
+	run_case("dropped, duplicated, corrupted bytes and delays, zstd, 1 cut", &ro, 8u << 20, 1, true, false, 0);
 }
 
 static void test_dead_line(void **state)
@@ -179,7 +197,16 @@ static void test_dead_line(void **state)
 	struct relay_opts ro = { .seed = 9 };
 
 	(void)state;
-	run_case("line silent for 2.5 s (no hangup), sessions time out and reopen", &ro, 8u << 20, 1, false, true);
+	run_case("line silent for 2.5 s (no hangup), sessions time out and reopen", &ro, 8u << 20, 1, false, true, 0);
+}
+
+static void test_hostile_line(void **state)
+{
+	struct relay_opts ro = { .corrupt_rate = 1e-3, .drop_rate = 1e-3, .dup_rate = 1e-3, .seed = 23 };
+
+	(void)state;
+	run_case("hostile line: 1/1000 bytes flipped + 1/1000 dropped + 1/1000 duplicated, 2 cuts", &ro,
+		 8u << 20, 2, false, false, HOSTILE_LIMIT_S);
 }
 
 int main(void)
@@ -188,6 +215,7 @@ int main(void)
 		cmocka_unit_test(test_corrupt_and_cut),
 		cmocka_unit_test(test_drop_dup_delay),
 		cmocka_unit_test(test_dead_line),
+		cmocka_unit_test(test_hostile_line),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
