@@ -155,7 +155,6 @@ static uint64_t lossy_mib(uint64_t dflt)
 	const char *e = getenv("BENCH_LINK_LOSSY_MIB");
 	return (e && atoi(e) > 0 ? (uint64_t)atoi(e) : dflt) << 20;
 }
-#define LOSSY_CLEAN_BYTES  lossy_mib(32)
 #define LOSSY_BYTES        lossy_mib(16)
 #define UNUSABLE_BYTES     ((uint64_t)4 << 20)
 /* At 1e-2 the run is stopped after this long: it must have progressed by
@@ -166,6 +165,7 @@ struct lossy_row {
 	double rate;		/* flip = drop = duplicate probability per byte */
 	double goal;		/* goodput / clean goodput */
 	double mib_s, ratio;
+	double clean_mib_s;	/* the clean relay just before (machines are shared) */
 	double measured;	/* the host's measured byte error rate */
 	uint64_t bytes, done;
 	double secs;
@@ -334,21 +334,25 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 	log_set_tap(said_tap, NULL);
 	snprintf(src, sizeof(src), "%s/bench_lossy_%d.src", dir, (int)getpid());
 	snprintf(dst, sizeof(dst), "%s/bench_lossy_%d.dst", dir, (int)getpid());
-	if (tfile_make(src, LOSSY_CLEAN_BYTES, 5, false) < 0)
+	if (tfile_make(src, LOSSY_BYTES, 5, false) < 0)
 		return -1;
-	if (lossy_run(src, dst, 0, LOSSY_CLEAN_BYTES, 0, &c) < 0 || !c.finished) {
-		unlink(src);
-		return -1;
-	}
-	*clean = c.mib_s;
-	truncate(src, LOSSY_BYTES);
-	for (int i = 0; i < 3; i++) {
+	*clean = 0;
+	for (int i = 0; i < (getenv("BENCH_LINK_NO_UNUSABLE") ? 2 : 3); i++) {
 		struct lossy_row *w = &rows[i];
 		memset(w, 0, sizeof(*w));
 		w->rate = rates[i];
 		w->goal = goals[i];
 		if (i == 2)
 			truncate(src, UNUSABLE_BYTES);
+		/* the clean line right before each lossy one: the ratio compares
+		 * runs under the same load */
+		if (i < 2 && (lossy_run(src, dst, 0, LOSSY_BYTES, 0, &c) < 0 || !c.finished)) {
+			unlink(src);
+			return -1;
+		}
+		w->clean_mib_s = c.mib_s;
+		if (i < 2)
+			*clean += c.mib_s / 2;
 		said_n = 0;
 		if (lossy_run(src, dst, w->rate, i == 2 ? UNUSABLE_BYTES : LOSSY_BYTES,
 			      i == 2 ? UNUSABLE_LIMIT_S : 0, w) < 0) {
@@ -356,7 +360,7 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 			bad = 1;
 			continue;
 		}
-		w->ratio = w->mib_s / *clean;
+		w->ratio = w->mib_s / w->clean_mib_s;
 		if (w->ratio >= w->goal && (w->finished || i == 2)) {
 			w->ok = true;
 			snprintf(w->verdict, sizeof(w->verdict), "goodput %.3f of the clean line (goal %.2f)",
@@ -373,8 +377,8 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 				 "goal %.2f (measured error rate %.2g)", w->ratio, w->goal, w->measured);
 			bad = 1;
 		}
-		printf("lossy %g: %.2f MiB/s, %s; payload %u, %llu retransmissions, %llu resyncs\n",
-		       w->rate, w->mib_s, w->verdict, w->payload, (unsigned long long)w->retrans,
+		printf("lossy %g: %.2f MiB/s (clean %.2f), %s; payload %u, %llu retransmissions, %llu resyncs\n",
+		       w->rate, w->mib_s, w->clean_mib_s, w->verdict, w->payload, (unsigned long long)w->retrans,
 		       (unsigned long long)w->resyncs);
 	}
 	unlink(src);
@@ -463,10 +467,11 @@ int main(int argc, char **argv)
 	fprintf(f, "  \"lossy_clean_mib_s\": %.2f,\n  \"lossy\": [\n", lossy_clean);
 	for (int i = 0; i < 3; i++)
 		fprintf(f, "    { \"flip_drop_dup_rate\": %g, \"mib_s\": %.3f, \"ratio\": %.4f, \"goal_ratio\": %g, "
-			"\"bytes\": %llu, \"done\": %llu, \"seconds\": %.1f, \"finished\": %s, "
+			"\"clean_mib_s\": %.3f, \"bytes\": %llu, \"done\": %llu, \"seconds\": %.1f, \"finished\": %s, "
 			"\"measured_error_rate\": %.3g, \"final_payload\": %u, \"retransmissions\": %llu, "
 			"\"host_resyncs\": %llu, \"ok\": %s, \"verdict\": \"%s\" }%s\n",
-			lr[i].rate, lr[i].mib_s, lr[i].ratio, lr[i].goal, (unsigned long long)lr[i].bytes,
+			lr[i].rate, lr[i].mib_s, lr[i].ratio, lr[i].goal, lr[i].clean_mib_s,
+			(unsigned long long)lr[i].bytes,
 			(unsigned long long)lr[i].done, lr[i].secs, lr[i].finished ? "true" : "false",
 			lr[i].measured, lr[i].payload, (unsigned long long)lr[i].retrans,
 			(unsigned long long)lr[i].resyncs, lr[i].ok ? "true" : "false", lr[i].verdict,
