@@ -235,6 +235,7 @@ int frame_decoder_next(struct frame_decoder *d, struct frame_hdr *h, const uint8
 		d->start += (size_t)h->len + FRAME_OVERHEAD;
 		d->in_garbage = 0;
 		d->st.frames++;
+		d->st.good_bytes += (size_t)h->len + FRAME_OVERHEAD;
 		return 1;
 	}
 }

@@ -62,6 +62,7 @@ int frame_parse_header(const uint8_t *p, struct frame_hdr *h);
 
 struct frame_stats {
 	uint64_t frames;	/* good frames returned */
+	uint64_t good_bytes;	/* their bytes, framing included */
 	uint64_t bad_hcrc;
 	uint64_t bad_pcrc;
 	uint64_t bad_header;	/* version/type/flags */

@@ -206,15 +206,18 @@ uint64_t link_session_count(struct link *l)
 	return g;
 }
 
-double link_error_rate(uint64_t good, uint64_t bad, uint64_t bytes)
+double link_error_rate(uint64_t good_bytes, uint64_t bad, uint64_t bytes)
 {
-	double n = (double)good + (double)bad;
+	double g = good_bytes ? (double)good_bytes : 1.0, d;
 
-	if (!bad || !bytes)
+	if (!bad || bytes <= good_bytes)
 		return 0;
 	/* Errors are rare events per byte (rate q): a frame of L bytes survives
-	 * with e^(-qL), so q = -ln(good / n) / L with L the mean frame length. */
-	return -log(good ? (double)good / n : 0.5 / n) * n / (double)bytes;
+	 * with e^(-qL). With G bytes in good frames and D = bytes - G in the
+	 * `bad` damaged ones (taken as of equal length D / bad), the likelihood
+	 * -qG + bad ln(1 - e^(-qD/bad)) peaks at q = bad / D * ln(1 + D / G). */
+	d = (double)(bytes - good_bytes);
+	return (double)bad / d * log(1.0 + d / g);
 }
 
 void link_get_stats(struct link *l, struct link_stats *st)
@@ -229,7 +232,7 @@ void link_get_stats(struct link *l, struct link_stats *st)
 	st->oversize = fs->oversize;
 	st->resyncs = fs->resyncs;
 	st->garbage_bytes = fs->garbage_bytes;
-	st->line_error_rate = link_error_rate(fs->frames, fs->damaged, st->bytes_received);
+	st->line_error_rate = link_error_rate(fs->good_bytes, fs->damaged, st->bytes_received);
 	st->cur_payload = l->cur_payload;
 	st->srtt_us = (uint32_t)l->srtt_us;
 	pthread_mutex_unlock(&l->mu);

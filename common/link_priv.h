@@ -106,7 +106,7 @@ struct link {
 	int64_t last_frame_us;		/* last good frame or decoder progress */
 	/* line watch: the byte error rate measured over recent periods */
 	int64_t watch_us, unusable_said_us;
-	uint64_t watch_frames, watch_damaged, watch_bytes;
+	uint64_t watch_frames, watch_good_bytes, watch_damaged, watch_bytes;
 	double line_rate;		/* latest period's byte error rate */
 	int reopen_backoff_ms;
 
@@ -125,9 +125,10 @@ struct link {
 #define LINK_RXQ_FULL(l) ((l)->rxq_n >= LINK_RXQ_MAX || (l)->rxq_bytes >= LINK_RXQ_BYTES_MAX)
 
 int64_t link_now_us(void);
-/* Byte error rate from frames that passed (good) and damaged frames (bad,
- * runs of garbage) over `bytes` received; 0 when nothing failed. */
-double link_error_rate(uint64_t good, uint64_t bad, uint64_t bytes);
+/* Byte error rate from the bytes of frames that passed (good_bytes) and the
+ * number of damaged frames (bad) among `bytes` received; 0 when nothing
+ * failed. */
+double link_error_rate(uint64_t good_bytes, uint64_t bad, uint64_t bytes);
 void *link_io_main(void *arg);
 void link_wake(struct link *l);
 /* Queues an encoded message (takes buf). Lock held; never blocks. */

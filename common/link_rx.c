@@ -314,9 +314,10 @@ void link_watch_line(struct link *l)
 	bytes = l->st.bytes_received - l->watch_bytes;
 	if (now - l->watch_us < WATCH_US || (bad < WATCH_MIN && now - l->watch_us < 4 * WATCH_US))
 		return;
-	l->line_rate = link_error_rate(good, bad, bytes);
+	l->line_rate = link_error_rate(fs->good_bytes - l->watch_good_bytes, bad, bytes);
 	l->watch_us = now;
 	l->watch_frames = fs->frames;
+	l->watch_good_bytes = fs->good_bytes;
 	l->watch_damaged = fs->damaged;
 	l->watch_bytes = l->st.bytes_received;
 	if (!bad)

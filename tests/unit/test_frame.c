@@ -166,6 +166,53 @@ static void test_garbage_and_corruption(void **state)
 	frame_decoder_free(d);
 }
 
+/* Every damaged frame is counted once, also when damaged frames follow
+ * each other (one run of garbage) or a frame loses its sync byte. */
+static void test_damaged_count(void **state)
+{
+	enum { N = 100, LEN = 256 };
+	static uint8_t stream[N * (LEN + FRAME_OVERHEAD) + 64];
+	struct frame_decoder *d = frame_decoder_new();
+	const struct frame_stats *st = frame_decoder_stats(d);
+	uint16_t seqs[N];
+	size_t n = 0;
+	int got;
+
+	(void)state;
+	for (int i = 0; i < N; i++) {
+		uint8_t f[LEN + FRAME_OVERHEAD];
+		long k = mk(f, sizeof(f), (uint16_t)i, LEN, 0x33);
+		size_t at = FRAME_HDR_BYTES + 100;
+
+		if (i == 10 || i == 50 || i == 51) {		/* a byte lost */
+			memcpy(stream + n, f, at);
+			memcpy(stream + n + at, f + at + 1, (size_t)k - at - 1);
+			n += (size_t)k - 1;
+			continue;
+		}
+		memcpy(stream + n, f, (size_t)k);
+		if (i == 20) {					/* a byte twice */
+			memmove(stream + n + at + 1, stream + n + at, (size_t)k - at);
+			n++;
+		}
+		if (i == 30)
+			stream[n + at] ^= 0x04;			/* a payload bit */
+		if (i == 40)
+			stream[n] ^= 0x01;			/* the sync byte */
+		if (i == 60)
+			stream[n + 9] ^= 0x80;			/* a header bit */
+		n += (size_t)k;
+	}
+	got = drain(d, stream, n, seqs, N);
+	printf("checked: %d of %d frames good, %llu damaged (7 made: 3 lost bytes, one of them in "
+	       "the frame after another, 1 extra byte, 1 payload flip, 1 sync flip, 1 header flip), "
+	       "%llu resyncs\n", got, N, (unsigned long long)st->damaged, (unsigned long long)st->resyncs);
+	assert_int_equal(got, N - 7);
+	assert_int_equal(st->damaged, 7);
+	assert_int_equal(st->resyncs, 6);	/* frames 50 and 51 make one run */
+	frame_decoder_free(d);
+}
+
 static void test_bounded_on_noise(void **state)
 {
 	struct frame_decoder *d = frame_decoder_new();
@@ -230,6 +277,7 @@ int main(void)
 		cmocka_unit_test(test_roundtrip),
 		cmocka_unit_test(test_encode_errors),
 		cmocka_unit_test(test_garbage_and_corruption),
+		cmocka_unit_test(test_damaged_count),
 		cmocka_unit_test(test_bounded_on_noise),
 		cmocka_unit_test(test_stalled_partial_frame),
 	};

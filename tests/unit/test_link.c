@@ -15,6 +15,7 @@
 
 #include "common/frame.h"
 #include "common/link.h"
+#include "common/link_priv.h"
 #include "common/version.h"
 #include "tests/support/pty_relay.h"
 
@@ -359,6 +360,76 @@ static void test_bad_messages_and_sequence(void **state)
 	close(sv[1]);
 }
 
+/* The measured byte error rate against errors injected at a known rate
+ * (flips, losses, extra bytes) into a stream of frames of mixed sizes:
+ * within 25 % up to 3e-3; at 3e-2 (most frames damaged, several errors in
+ * one, neighbours merged) it reads low but keeps the order of magnitude. */
+static void test_error_rate_estimate(void **state)
+{
+	static const double rates[] = { 3e-4, 3e-3, 3e-2 };
+	enum { FRAMES = 6000 };
+	uint8_t *f = malloc(2000 + FRAME_OVERHEAD), *w = malloc(2 * (2000 + FRAME_OVERHEAD));
+	uint64_t rng = 0x1234567;
+
+	(void)state;
+	assert_true(link_error_rate(28000, 0, 28000) == 0);
+	for (unsigned r = 0; r < sizeof(rates) / sizeof(rates[0]); r++) {
+		struct frame_decoder *d = frame_decoder_new();
+		const struct frame_stats *st = frame_decoder_stats(d);
+		uint64_t bytes = 0, errors = 0, sent = 0;
+		struct frame_hdr h;
+		const uint8_t *pl;
+		double q;
+
+		for (int i = 0; i < FRAMES; i++) {
+			uint32_t len = i % 8 == 7 ? 16 : 64 + (uint32_t)(i * 37 % 700);
+			struct frame_hdr fh = { .type = FRAME_DATA, .session = 1, .seq = (uint16_t)i, .len = len };
+			long k;
+			size_t m = 0;
+
+			memset(f + FRAME_HDR_BYTES, (uint8_t)(i * 7 + 1) == 0xA5 ? 1 : (uint8_t)(i * 7 + 1), len);
+			k = frame_encode(&fh, f + FRAME_HDR_BYTES, f, 2000 + FRAME_OVERHEAD);
+			assert_true(k > 0);
+			for (long j = 0; j < k; j++) {
+				rng ^= rng << 13; rng ^= rng >> 7; rng ^= rng << 17;
+				double u = (double)(rng >> 11) / 9007199254740992.0;
+				sent++;
+				if (u < rates[r] / 3) {			/* lost */
+					errors++;
+					continue;
+				}
+				w[m++] = f[j];
+				if (u < 2 * rates[r] / 3) {		/* flipped */
+					w[m - 1] ^= 0x10;
+					errors++;
+				} else if (u < rates[r]) {		/* twice */
+					w[m++] = f[j];
+					errors++;
+				}
+			}
+			bytes += m;
+			assert_int_equal(frame_decoder_feed(d, w, m), m);
+			while (frame_decoder_next(d, &h, &pl) == 1)
+				;
+		}
+		q = link_error_rate(st->good_bytes, st->damaged, bytes);
+		printf("checked: %g byte errors per byte injected (%llu in %llu bytes), measured %.3g from "
+		       "%llu good and %llu damaged frames\n", rates[r], (unsigned long long)errors,
+		       (unsigned long long)sent, q, (unsigned long long)st->frames,
+		       (unsigned long long)st->damaged);
+		if (rates[r] < 1e-2) {
+			assert_true(q > 0.75 * (double)errors / (double)sent);
+			assert_true(q < 1.33 * (double)errors / (double)sent);
+		} else {
+			assert_true(q > 0.3 * (double)errors / (double)sent);
+			assert_true(q < 1.33 * (double)errors / (double)sent);
+		}
+		frame_decoder_free(d);
+	}
+	free(f);
+	free(w);
+}
+
 static void test_send_without_session(void **state)
 {
 	int sv[2];
@@ -388,6 +459,7 @@ int main(void)
 		cmocka_unit_test(test_events),
 		cmocka_unit_test(test_refuse_incompatible),
 		cmocka_unit_test(test_bad_messages_and_sequence),
+		cmocka_unit_test(test_error_rate_estimate),
 		cmocka_unit_test(test_send_without_session),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
