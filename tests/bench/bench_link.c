@@ -337,7 +337,7 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 	if (tfile_make(src, LOSSY_BYTES, 5, false) < 0)
 		return -1;
 	*clean = 0;
-	for (int i = 0; i < (getenv("BENCH_LINK_NO_UNUSABLE") ? 2 : 3); i++) {
+	for (int i = 0; i < 3; i++) {
 		struct lossy_row *w = &rows[i];
 		memset(w, 0, sizeof(*w));
 		w->rate = rates[i];

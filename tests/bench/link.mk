@@ -1,6 +1,11 @@
 # tests/bench/link.mk - bench-link: 256 MiB downloads through the link and
 # transfer layers over a pty and a socketpair, raw and zstd, beside plain
-# bytes through the same paths; writes $(BUILDDIR)/bench/link.json.
+# bytes through the same paths, and downloads through the fault relay at
+# 1e-4 / 1e-3 / 1e-2 flip + drop + duplicate rates against the clean relay
+# (goals asserted: exits non-zero when one is missed); writes
+# $(BUILDDIR)/bench/link.json. BENCH_LINK_LOSSY_ONLY=1 runs only the lossy
+# rows, BENCH_LINK_LOSSY_MIB=N shortens them, BENCH_LINK_DEBUG=1 prints
+# both links' counters per row.
 
 BENCHES += link
 BENCH_LINK := $(BUILDDIR)/bench/bench_link
@@ -11,7 +16,7 @@ $(BENCH_LINK): $(call obj,tests/bench/bench_link.c) $(TEST_HELPER_OBJS) $(ALL_LI
 	$(Q)$(CC) $(LDFLAGS) -o $@ $(link_inputs) $(ALL_LDLIBS)
 
 .PHONY: bench-link
-## bench-link: 256 MiB link downloads over a pty and a socketpair vs raw bytes -> $(BUILDDIR)/bench/link.json
+## bench-link: 256 MiB link downloads over a pty and a socketpair vs raw bytes, lossy-line goodput -> $(BUILDDIR)/bench/link.json
 bench-link: $(BENCH_LINK)
 	@mkdir -p $(BUILDDIR)/bench
 	$(Q)$(BENCH_LINK) $(BUILDDIR)/bench/link.json
