@@ -165,10 +165,10 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 			continue;
 		/* An ack is news about a frame only if no sack told of it
 		 * before: a frame held behind a hole would inflate the RTT. */
-		if (s->tries == 1 && !s->sacked)
+		if (s->tries == 1 && !s->sacked) {
 			link_rtt_sample(l, now - s->sent_us);
-		if (s->tries == 1)
 			estimate(l, s->len, false);
+		}
 		if (s->first_stamp > newest)
 			newest = s->first_stamp;
 		s->used = false;
@@ -186,6 +186,8 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 	if (held && inflight) {	/* the receiver has it but its queue is full */
 		struct link_txslot *s = &l->tx[l->tx_base % LINK_WINDOW];
 		if (s->used) {
+			if (!s->sacked && s->tries == 1)
+				estimate(l, s->len, false);
 			s->sacked = true;
 			if (s->first_stamp > newest)
 				newest = s->first_stamp;
@@ -198,8 +200,12 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 			continue;
 		s = &l->tx[(uint16_t)(l->tx_base + off) % LINK_WINDOW];
 		if (s->used) {
-			if (!s->sacked && s->tries == 1)
+			/* first news of an arrival: an outcome for the size
+			 * estimator now, not in the burst when the gap fills */
+			if (!s->sacked && s->tries == 1) {
 				link_rtt_sample(l, now - s->sent_us);
+				estimate(l, s->len, false);
+			}
 			s->sacked = true;
 			if (s->first_stamp > newest)
 				newest = s->first_stamp;
