@@ -56,6 +56,11 @@ static int64_t base_rto(const struct link *l)
  * Outcomes are counted over 32 frames and then halved (forgetting); a
  * period without loss doubles the size. */
 #define EST_PERIOD 32
+/* What a frame costs beyond its payload, in bytes: its framing, and as much
+ * again three times over for handling it (a write, a read, an ack, a CRC
+ * pass). The optimum is flat: twice sqrt(h/q) loses ~5 % of the line's
+ * goodput to errors and halves the frames to handle on a fast line. */
+#define FRAME_COST_BYTES (4.0 * (FRAME_OVERHEAD + MSG_HDR_BYTES))
 static void estimate(struct link *l, size_t frame_bytes, bool lost)
 {
 	double q, n;
@@ -74,7 +79,7 @@ static void estimate(struct link *l, size_t frame_bytes, bool lost)
 		n = 2.0 * l->cur_payload;
 	} else {
 		q = l->est_lost / (l->est_ok_bytes + l->est_lost_bytes);
-		n = sqrt((FRAME_OVERHEAD + MSG_HDR_BYTES) / q);
+		n = sqrt(FRAME_COST_BYTES / q);
 	}
 	if (n > cap)
 		n = cap;

@@ -344,21 +344,27 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 		w->goal = goals[i];
 		if (i == 2)
 			truncate(src, UNUSABLE_BYTES);
-		/* the clean line right before each lossy one: the ratio compares
-		 * runs under the same load */
+		/* the clean line right before and after each lossy one: the
+		 * ratio compares runs under the same load (machines are shared) */
 		if (i < 2 && (lossy_run(src, dst, 0, LOSSY_BYTES, 0, &c) < 0 || !c.finished)) {
 			unlink(src);
 			return -1;
 		}
-		w->clean_mib_s = c.mib_s;
-		if (i < 2)
-			*clean += c.mib_s / 2;
+		w->clean_mib_s = i < 2 ? c.mib_s : rows[1].clean_mib_s;
 		said_n = 0;
 		if (lossy_run(src, dst, w->rate, i == 2 ? UNUSABLE_BYTES : LOSSY_BYTES,
 			      i == 2 ? UNUSABLE_LIMIT_S : 0, w) < 0) {
 			snprintf(w->verdict, sizeof(w->verdict), "download failed");
 			bad = 1;
 			continue;
+		}
+		if (i < 2) {
+			if (lossy_run(src, dst, 0, LOSSY_BYTES, 0, &c) < 0 || !c.finished) {
+				unlink(src);
+				return -1;
+			}
+			w->clean_mib_s = (w->clean_mib_s + c.mib_s) / 2;
+			*clean += w->clean_mib_s / 2;
 		}
 		w->ratio = w->mib_s / w->clean_mib_s;
 		if (w->ratio >= w->goal && (w->finished || i == 2)) {
