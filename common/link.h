@@ -52,7 +52,11 @@
 #include "common/msg.h"
 #include "common/transport.h"
 
-#define LINK_WINDOW          128	/* outstanding DATA frames */
+/* Outstanding DATA frames: enough small frames to fill a fast line when
+ * byte loss keeps frames small; LINK_WINDOW_BYTES bounds the payload bytes
+ * they hold (sender in flight, receiver held out of order). */
+#define LINK_WINDOW          1024
+#define LINK_WINDOW_BYTES    (8u * 1024 * 1024)
 #define LINK_MIN_PAYLOAD     256	/* adaptive frame size floor */
 #define LINK_CAP_ZSTD        (1u << 0)
 
@@ -89,6 +93,8 @@ struct link_stats {
 	uint64_t bad_header, oversize, resyncs, garbage_bytes;
 	uint64_t retransmissions;	/* DATA frames sent again (all causes) */
 	uint64_t fast_retransmissions;	/* of which triggered by sack */
+	uint64_t probes;		/* tail-loss probes sent (ACKREQ) */
+	uint64_t stalled_frames;	/* partial frames given up: no bytes came */
 	uint64_t duplicates_dropped;
 	uint64_t out_of_window;
 	uint64_t stale_session;
@@ -99,6 +105,9 @@ struct link_stats {
 	uint64_t sessions;		/* sessions established */
 	uint64_t disconnects;		/* sessions lost */
 	uint64_t reopens;		/* transport reopened */
+	/* Byte errors (flipped, lost or extra bytes) per byte received, as the
+	 * frames that failed their checks show them; 0 on a clean line. */
+	double line_error_rate;
 	uint32_t cur_payload;		/* current adaptive DATA payload */
 	uint32_t srtt_us;
 };

@@ -12,8 +12,8 @@
 #include "common/log.h"
 
 struct link_txslot {
-	uint8_t *frame;		/* encoded frame, FRAME_MAX_BYTES capacity */
-	size_t len;
+	uint8_t *frame;		/* encoded frame, `cap` bytes allocated */
+	size_t len, cap;
 	bool used, sacked;
 	unsigned tries;		/* transmissions so far */
 	uint64_t stamp;		/* order of the last transmission in the stream */
@@ -71,6 +71,7 @@ struct link {
 	size_t txq_bytes;
 	struct link_txslot tx[LINK_WINDOW];
 	uint16_t tx_base, tx_next;	/* oldest unacked, next to assign */
+	size_t tx_bytes;		/* payload bytes of the unacked frames */
 	uint64_t tx_stamp;
 	uint32_t cur_payload, max_payload;
 	int64_t srtt_us, rttvar_us;
@@ -90,6 +91,7 @@ struct link {
 	/* receive */
 	struct link_rxslot rx[LINK_WINDOW];
 	uint16_t rx_next;
+	size_t rx_held_bytes;		/* payload bytes held in rx slots */
 	uint8_t *asm_buf;
 	size_t asm_len, asm_cap, asm_hint;
 	bool asm_discard;
@@ -102,6 +104,10 @@ struct link {
 
 	int64_t last_rx_us, last_syn_us, last_keepalive_us, reopen_at_us;
 	int64_t last_frame_us;		/* last good frame or decoder progress */
+	/* line watch: the byte error rate measured over recent periods */
+	int64_t watch_us, unusable_said_us;
+	uint64_t watch_frames, watch_good_bytes, watch_damaged, watch_bytes;
+	double line_rate;		/* latest period's byte error rate */
 	int reopen_backoff_ms;
 
 	uint32_t next_req_id;
@@ -119,6 +125,10 @@ struct link {
 #define LINK_RXQ_FULL(l) ((l)->rxq_n >= LINK_RXQ_MAX || (l)->rxq_bytes >= LINK_RXQ_BYTES_MAX)
 
 int64_t link_now_us(void);
+/* Byte error rate from the bytes of frames that passed (good_bytes) and the
+ * number of damaged frames (bad) among `bytes` received; 0 when nothing
+ * failed. */
+double link_error_rate(uint64_t good_bytes, uint64_t bad, uint64_t bytes);
 void *link_io_main(void *arg);
 void link_wake(struct link *l);
 /* Queues an encoded message (takes buf). Lock held; never blocks. */
@@ -155,6 +165,9 @@ int64_t link_run_timers(struct link *l);
 void link_send_probe(struct link *l);
 /* link_rx.c */
 void link_parse_frames(struct link *l);
+/* Measures the line's byte error rate every few seconds; logs it (info) and
+ * says once per period when the line is unusable (warn). */
+void link_watch_line(struct link *l);
 void link_advance(struct link *l);
 
 #endif

@@ -2,6 +2,7 @@
  * delivery, reassembly and routing of messages to waiters and the queue. */
 #include <errno.h>
 #include <inttypes.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -131,6 +132,7 @@ void link_advance(struct link *l)
 		if (!s->used || LINK_RXQ_FULL(l))
 			break;
 		deliver(l, s->data, s->len, s->flags);
+		l->rx_held_bytes -= s->len;
 		free(s->data);
 		s->data = NULL;
 		s->used = false;
@@ -161,10 +163,19 @@ static bool on_piece(struct link *l, struct link_rxslot *s, const struct frame_h
 		return false;
 	}
 	if (!s->partial || s->len != total) {
+		if (s->partial)
+			l->rx_held_bytes -= s->len;
+		s->partial = false;
 		free(s->data);
+		s->data = NULL;
+		if (l->rx_held_bytes + total > LINK_WINDOW_BYTES + FRAME_MAX_PAYLOAD) {
+			l->st.out_of_window++;	/* beyond what a sender may have in flight */
+			return false;
+		}
 		s->data = malloc(total);
 		if (!s->data)
 			return false;
+		l->rx_held_bytes += total;
 		s->partial = true;
 		s->len = total;
 		memset(s->have, 0, sizeof(s->have));
@@ -209,6 +220,7 @@ static void on_data(struct link *l, const struct frame_hdr *h, const uint8_t *p)
 		return;
 	}
 	if (s->partial) {	/* a whole copy makes the pieces moot */
+		l->rx_held_bytes -= s->len;
 		free(s->data);
 		s->data = NULL;
 		s->partial = false;
@@ -220,11 +232,16 @@ static void on_data(struct link *l, const struct frame_hdr *h, const uint8_t *p)
 		link_advance(l);
 		return;
 	}
+	if (l->rx_held_bytes + h->len > LINK_WINDOW_BYTES + FRAME_MAX_PAYLOAD) {
+		l->st.out_of_window++;	/* beyond what a sender may have in flight */
+		return;
+	}
 	if (LINK_RXQ_FULL(l))
 		l->st.rx_overflow++;	/* held until the application reads */
 	s->data = malloc(h->len ? h->len : 1);
 	if (!s->data)
 		return;
+	l->rx_held_bytes += h->len;
 	memcpy(s->data, p, h->len);
 	s->len = h->len;
 	s->flags = h->flags;
@@ -253,8 +270,12 @@ static void on_frame(struct link *l, const struct frame_hdr *h, const uint8_t *p
 			if (h->seq == l->probe_seq)
 				l->probe_out = false;
 		}
-		if (h->type == FRAME_ACK && h->len == LINK_SACK_BYTES) {
-			link_on_ack(l, h->ack, p, LINK_WINDOW - 1, known, h->flags & FRAME_F_HELD);
+		if (h->type == FRAME_ACK && h->len >= 4 && h->len <= LINK_SACK_BYTES) {
+			/* a pure ACK's bitmap covers the whole window: bytes beyond
+			 * its length are zero (nothing later arrived) */
+			uint8_t bm[LINK_SACK_BYTES] = { 0 };
+			memcpy(bm, p, h->len);
+			link_on_ack(l, h->ack, bm, LINK_WINDOW - 1, known, h->flags & FRAME_F_HELD);
 		} else {
 			uint8_t b4[4] = { (uint8_t)h->sack, (uint8_t)(h->sack >> 8),
 					  (uint8_t)(h->sack >> 16), (uint8_t)(h->sack >> 24) };
@@ -267,6 +288,52 @@ static void on_frame(struct link *l, const struct frame_hdr *h, const uint8_t *p
 	}
 	if (h->type == FRAME_DATA)
 		on_data(l, h, p);
+}
+
+/* The line watch: a period ends after WATCH_US with at least WATCH_MIN
+ * damaged frames (or after 4 x WATCH_US); the line is unusable when even a
+ * minimum-size frame arrives intact less than UNUSABLE_INTACT of the time. */
+#define WATCH_US          2000000
+#define WATCH_MIN         16
+#define UNUSABLE_INTACT   0.05
+#define UNUSABLE_REPEAT_US 10000000
+
+void link_watch_line(struct link *l)
+{
+	const struct frame_stats *fs = frame_decoder_stats(l->dec);
+	int64_t now = link_now_us();
+	uint64_t good, bad, bytes;
+	double intact;
+
+	if (!l->watch_us) {
+		l->watch_us = now;
+		return;
+	}
+	good = fs->frames - l->watch_frames;
+	bad = fs->damaged - l->watch_damaged;
+	bytes = l->st.bytes_received - l->watch_bytes;
+	if (now - l->watch_us < WATCH_US || (bad < WATCH_MIN && now - l->watch_us < 4 * WATCH_US))
+		return;
+	l->line_rate = link_error_rate(fs->good_bytes - l->watch_good_bytes, bad, bytes);
+	l->watch_us = now;
+	l->watch_frames = fs->frames;
+	l->watch_good_bytes = fs->good_bytes;
+	l->watch_damaged = fs->damaged;
+	l->watch_bytes = l->st.bytes_received;
+	if (!bad)
+		return;
+	intact = exp(-l->line_rate * (LINK_MIN_PAYLOAD + FRAME_OVERHEAD));
+	log_info("link %s: line errors: %.2g per byte measured (%llu of %llu frames damaged), "
+		 "frames of %u bytes, %llu retransmissions", transport_name(l->t), l->line_rate,
+		 (unsigned long long)bad, (unsigned long long)(good + bad), l->cur_payload,
+		 (unsigned long long)l->st.retransmissions);
+	if (intact < UNUSABLE_INTACT && bad >= WATCH_MIN &&
+	    (!l->unusable_said_us || now - l->unusable_said_us >= UNUSABLE_REPEAT_US)) {
+		l->unusable_said_us = now;
+		log_warn("link %s: line unusable: %.2g byte errors per byte measured; even a %u-byte "
+			 "frame arrives intact only %.2g %% of the time (check the cable)",
+			 transport_name(l->t), l->line_rate, LINK_MIN_PAYLOAD + FRAME_OVERHEAD, 100 * intact);
+	}
 }
 
 /* A partial frame that makes no progress for this long is given up. */
@@ -288,6 +355,7 @@ void link_parse_frames(struct link *l)
 		/* e.g. the head of a frame cut off when the line died, now
 		 * swallowing the handshake: rescan what follows it */
 		frame_decoder_skip(l->dec);
+		l->st.stalled_frames++;
 		l->last_frame_us = now;
 		while (frame_decoder_next(l->dec, &h, &p) == 1)
 			on_frame(l, &h, p);

@@ -22,6 +22,8 @@
 /* Bytes queued for writing beyond which no new frame is built: enough to
  * keep the line busy, small enough that acks and probes are not delayed. */
 #define OUT_HIGH(l)          (4 * (size_t)(l)->cur_payload + 4096)
+/* A sent frame's buffer is kept for the slot's next frame up to this size. */
+#define SLOT_KEEP_BYTES      8192
 
 void link_rtt_sample(struct link *l, int64_t r)
 {
@@ -54,6 +56,11 @@ static int64_t base_rto(const struct link *l)
  * Outcomes are counted over 32 frames and then halved (forgetting); a
  * period without loss doubles the size. */
 #define EST_PERIOD 32
+/* What a frame costs beyond its payload, in bytes: its framing, and as much
+ * again three times over for handling it (a write, a read, an ack, a CRC
+ * pass). The optimum is flat: twice sqrt(h/q) loses ~5 % of the line's
+ * goodput to errors and halves the frames to handle on a fast line. */
+#define FRAME_COST_BYTES (4.0 * (FRAME_OVERHEAD + MSG_HDR_BYTES))
 static void estimate(struct link *l, size_t frame_bytes, bool lost)
 {
 	double q, n;
@@ -72,7 +79,7 @@ static void estimate(struct link *l, size_t frame_bytes, bool lost)
 		n = 2.0 * l->cur_payload;
 	} else {
 		q = l->est_lost / (l->est_ok_bytes + l->est_lost_bytes);
-		n = sqrt((FRAME_OVERHEAD + MSG_HDR_BYTES) / q);
+		n = sqrt(FRAME_COST_BYTES / q);
 	}
 	if (n > cap)
 		n = cap;
@@ -161,13 +168,21 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
 		if (!s->used)
 			continue;
-		if (s->tries == 1) {
+		/* An ack is news about a frame only if no sack told of it
+		 * before: a frame held behind a hole would inflate the RTT. */
+		if (s->tries == 1 && !s->sacked) {
 			link_rtt_sample(l, now - s->sent_us);
 			estimate(l, s->len, false);
 		}
 		if (s->first_stamp > newest)
 			newest = s->first_stamp;
 		s->used = false;
+		l->tx_bytes -= s->len - FRAME_OVERHEAD;
+		if (s->cap > SLOT_KEEP_BYTES) {	/* big frames: do not keep a window of them */
+			free(s->frame);
+			s->frame = NULL;
+			s->cap = 0;
+		}
 	}
 	l->tx_base = ack;
 	if (d)
@@ -176,6 +191,8 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 	if (held && inflight) {	/* the receiver has it but its queue is full */
 		struct link_txslot *s = &l->tx[l->tx_base % LINK_WINDOW];
 		if (s->used) {
+			if (!s->sacked && s->tries == 1)
+				estimate(l, s->len, false);
 			s->sacked = true;
 			if (s->first_stamp > newest)
 				newest = s->first_stamp;
@@ -188,6 +205,12 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 			continue;
 		s = &l->tx[(uint16_t)(l->tx_base + off) % LINK_WINDOW];
 		if (s->used) {
+			/* first news of an arrival: an outcome for the size
+			 * estimator now, not in the burst when the gap fills */
+			if (!s->sacked && s->tries == 1) {
+				link_rtt_sample(l, now - s->sent_us);
+				estimate(l, s->len, false);
+			}
 			s->sacked = true;
 			if (s->first_stamp > newest)
 				newest = s->first_stamp;
@@ -205,7 +228,7 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 void link_fill_window(struct link *l)
 {
 	while (l->txq_head && (uint16_t)(l->tx_next - l->tx_base) < LINK_WINDOW &&
-	       link_out_pending(l) < OUT_HIGH(l)) {
+	       l->tx_bytes < LINK_WINDOW_BYTES && link_out_pending(l) < OUT_HIGH(l)) {
 		struct link_txmsg *m = l->txq_head;
 		struct link_txslot *s = &l->tx[l->tx_next % LINK_WINDOW];
 		size_t left = m->len - m->off;
@@ -217,9 +240,14 @@ void link_fill_window(struct link *l)
 		};
 		long k;
 
-		if (!s->frame && !(s->frame = malloc(FRAME_MAX_BYTES)))
-			return;
-		k = frame_encode(&h, m->buf + m->off, s->frame, FRAME_MAX_BYTES);
+		if (s->cap < n + FRAME_OVERHEAD) {
+			uint8_t *q = realloc(s->frame, n + FRAME_OVERHEAD);
+			if (!q)
+				return;
+			s->frame = q;
+			s->cap = n + FRAME_OVERHEAD;
+		}
+		k = frame_encode(&h, m->buf + m->off, s->frame, s->cap);
 		if (k < 0 || link_out_append(l, s->frame, (size_t)k) < 0)
 			return;
 		l->ack_pending = false;
@@ -231,6 +259,7 @@ void link_fill_window(struct link *l)
 		s->sent_us = link_now_us();
 		s->rto_us = base_rto(l);
 		l->tx_next++;
+		l->tx_bytes += n;
 		l->st.payload_sent += n;
 		m->off += n;
 		if (m->off == m->len) {
@@ -251,6 +280,7 @@ void link_send_probe(struct link *l)
 	l->probe_stamp[l->probe_seq % 16] = ++l->tx_stamp;
 	l->probe_sent_us = l->probe_time[l->probe_seq % 16] = link_now_us();
 	l->probe_out = true;
+	l->st.probes++;
 	link_send_ack(l, FRAME_F_ACKREQ, l->probe_seq);
 }
 
@@ -279,8 +309,11 @@ int64_t link_run_timers(struct link *l)
 	if (l->state != LINK_UP)
 		return next < 0 ? 0 : next;
 	if (now - l->last_rx_us >= (int64_t)l->cfg.dead_ms * 1000) {
-		link_session_lost(l, l->cfg.role == LINK_ROLE_HOST && l->t->reopen,
-			     "no answer from the peer");
+		char why[128] = "no answer from the peer";
+		if (l->line_rate > 0)
+			snprintf(why, sizeof(why), "no answer from the peer (the line measured %.2g byte "
+				 "errors per byte)", l->line_rate);
+		link_session_lost(l, l->cfg.role == LINK_ROLE_HOST && l->t->reopen, why);
 		return 0;
 	}
 	if (l->cfg.role == LINK_ROLE_HOST) {
