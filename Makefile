@@ -27,7 +27,7 @@ DEPS_DEB := build-essential pkg-config clang libclang-rt-14-dev \
 	libegl-dev libgles-dev libgl-dev libepoxy-dev libegl-mesa0 libgl1-mesa-dri libgbm-dev \
 	libsystemd-dev libcmocka-dev python3 python3-scipy python3-numpy \
 	python-matplotlib-data libdlib-dev libdlib-data libblas-dev liblapack-dev \
-	libjpeg-dev libpng-dev jq
+	libjpeg-dev libpng-dev jq libseccomp-dev
 # npm packages used by tests (installed under $(BUILDDIR)/npm).
 DEPS_NPM := gltf-validator@2.0.0-dev.3.10
 

@@ -13,5 +13,6 @@ $(LIBCOMMON): $(call obj,$(COMMON_SRCS))
 # OpenImageIO shim: linked by the host and the emulator, not the station.
 OIIO_OBJ      := $(call obj,common/image_oiio.cpp)
 OIIO_CXXFLAGS := $(call pkg_cflags,OpenImageIO)
-OIIO_LIBS     := $(call pkg_libs,OpenImageIO) -lstdc++
+# Decoder sandbox (common/sandbox.c) goes with it: only the host and the emulator use it.
+OIIO_LIBS     := $(call pkg_libs,OpenImageIO) $(call pkg_libs,libseccomp) -lstdc++
 $(OIIO_OBJ): EXTRA_CXXFLAGS += $(OIIO_CXXFLAGS) -Wno-error=deprecated-declarations

@@ -1,0 +1,266 @@
+/* sandbox.c - a forked, fd-less, rlimited, seccomp-filtered child for third-party decoders (see sandbox.h). */
+#include "common/sandbox.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <seccomp.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#if defined(__SANITIZE_ADDRESS__)
+#define SANDBOX_UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SANDBOX_UNDER_ASAN 1
+#endif
+#endif
+#ifndef SANDBOX_UNDER_ASAN
+#define SANDBOX_UNDER_ASAN 0
+#endif
+
+/* Child exit codes the parent turns into outcomes. */
+#define SANDBOX_EXIT_NOMEM  77
+
+int sandbox_write_all(int fd, const void *buf, size_t len)
+{
+	const uint8_t *p = buf;
+
+	while (len) {
+		ssize_t n = write(fd, p, len);
+
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0)
+			return n < 0 ? -errno : -EIO;
+		p += n;
+		len -= (size_t)n;
+	}
+	return 0;
+}
+
+/* Closes every fd except a and b (either may be -1). */
+static void close_all_but(int a, int b)
+{
+	int lo = a < b ? a : b, hi = a < b ? b : a;
+
+	if (lo < 0) {
+		lo = hi;
+		hi = -1;
+	}
+	if (lo < 0) {
+		close_range(0, ~0u, 0);
+		return;
+	}
+	if (lo > 0)
+		close_range(0, (unsigned)lo - 1, 0);
+	if (hi < 0) {
+		close_range((unsigned)lo + 1, ~0u, 0);
+		return;
+	}
+	if (hi > lo + 1)
+		close_range((unsigned)lo + 1, (unsigned)hi - 1, 0);
+	close_range((unsigned)hi + 1, ~0u, 0);
+}
+
+/* The allow-list: what a decoder needs to read its input, allocate, write its
+ * result and die. openat only read-only (glTF's external buffers). */
+static int install_seccomp(int allow_threads)
+{
+	static const int calls[] = {
+		SCMP_SYS(read), SCMP_SYS(pread64), SCMP_SYS(readv), SCMP_SYS(write),
+		SCMP_SYS(writev), SCMP_SYS(lseek), SCMP_SYS(close), SCMP_SYS(fstat),
+		SCMP_SYS(newfstatat), SCMP_SYS(statx), SCMP_SYS(stat), SCMP_SYS(lstat),
+		SCMP_SYS(fcntl), SCMP_SYS(mmap), SCMP_SYS(munmap), SCMP_SYS(mremap),
+		SCMP_SYS(mprotect), SCMP_SYS(madvise), SCMP_SYS(brk), SCMP_SYS(futex),
+		SCMP_SYS(exit), SCMP_SYS(exit_group), SCMP_SYS(rt_sigreturn),
+		SCMP_SYS(rt_sigprocmask), SCMP_SYS(rt_sigaction), SCMP_SYS(sigaltstack),
+		SCMP_SYS(getpid), SCMP_SYS(gettid), SCMP_SYS(tgkill), SCMP_SYS(getrandom),
+		SCMP_SYS(clock_gettime), SCMP_SYS(gettimeofday), SCMP_SYS(sched_yield),
+		SCMP_SYS(getcwd), SCMP_SYS(readlink), SCMP_SYS(readlinkat), SCMP_SYS(getdents64),
+		SCMP_SYS(sysinfo), SCMP_SYS(sched_getaffinity), SCMP_SYS(prlimit64),
+		SCMP_SYS(getrlimit), SCMP_SYS(uname), SCMP_SYS(ioctl), SCMP_SYS(nanosleep),
+		SCMP_SYS(clock_nanosleep), SCMP_SYS(set_robust_list), SCMP_SYS(rseq),
+	};
+	static const int thread_calls[] = { SCMP_SYS(clone), SCMP_SYS(clone3) };
+	scmp_filter_ctx ctx = seccomp_init(SCMP_ACT_KILL_PROCESS);
+	int rc = 0;
+
+	if (!ctx)
+		return -ENOMEM;
+	for (size_t i = 0; i < sizeof(calls) / sizeof(calls[0]) && !rc; i++)
+		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, calls[i], 0);
+	if (!rc)
+		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, SCMP_SYS(openat), 1,
+				      SCMP_A2(SCMP_CMP_MASKED_EQ, O_ACCMODE, O_RDONLY));
+	if (!rc)
+		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, SCMP_SYS(open), 1,
+				      SCMP_A1(SCMP_CMP_MASKED_EQ, O_ACCMODE, O_RDONLY));
+	for (size_t i = 0; allow_threads && i < 2 && !rc; i++)
+		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, thread_calls[i], 0);
+	if (!rc)
+		rc = seccomp_load(ctx);
+	seccomp_release(ctx);
+	return rc;
+}
+
+static void child_main(sandbox_fn fn, void *arg, int in_fd, int out_fd,
+		       const struct sandbox_opts *opts)
+{
+	struct rlimit cpu = { SANDBOX_CPU_SECONDS, SANDBOX_CPU_SECONDS + 1 };
+	struct rlimit core = { 0, 0 };
+	int rc;
+
+	close_all_but(in_fd, out_fd);
+	setrlimit(RLIMIT_CPU, &cpu);
+	setrlimit(RLIMIT_CORE, &core);
+	if (!SANDBOX_UNDER_ASAN) {
+		unsigned long long as = SANDBOX_AS_BYTES + (opts ? opts->extra_as_bytes : 0);
+		struct rlimit r = { as, as };
+
+		setrlimit(RLIMIT_AS, &r);
+	}
+	if (install_seccomp(opts && opts->allow_threads))
+		_exit(3);
+	rc = fn(arg, in_fd, out_fd);
+	/* _exit: no atexit handlers (LeakSanitizer's would need ptrace) */
+	_exit(rc == -ENOMEM ? SANDBOX_EXIT_NOMEM : rc ? 1 : 0);
+}
+
+static long long now_ms(void)
+{
+	struct timespec ts;
+
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (long long)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
+}
+
+static long long wall_ms(void)
+{
+	const char *e = getenv(SANDBOX_TIMEOUT_ENV);
+	double s = e ? strtod(e, NULL) : 0;
+
+	return s > 0 && s < 86400 ? (long long)(s * 1000) : SANDBOX_WALL_SECONDS * 1000ll;
+}
+
+enum sandbox_outcome sandbox_run(sandbox_fn fn, void *arg, int in_fd,
+				 const struct sandbox_opts *opts, size_t max_out,
+				 uint8_t **out, size_t *outlen, int *status)
+{
+	enum sandbox_outcome o = SANDBOX_OK;
+	size_t cap = 0, len = 0;
+	uint8_t *buf = NULL;
+	long long deadline = now_ms() + wall_ms();
+	int p[2], ws = 0;
+	pid_t pid;
+
+	*out = NULL;
+	*outlen = 0;
+	*status = 0;
+	if (pipe2(p, O_CLOEXEC))
+		return (*status = errno), SANDBOX_NO_CHILD;
+	pid = fork();
+	if (pid < 0) {
+		*status = errno;
+		close(p[0]);
+		close(p[1]);
+		return SANDBOX_NO_CHILD;
+	}
+	if (pid == 0) {
+		close(p[0]);
+		child_main(fn, arg, in_fd, p[1], opts);
+	}
+	close(p[1]);
+	for (;;) {
+		struct pollfd pf = { p[0], POLLIN, 0 };
+		long long left = deadline - now_ms();
+		ssize_t n;
+
+		if (left <= 0) {
+			o = SANDBOX_TIMEOUT;
+			break;
+		}
+		n = poll(&pf, 1, left > 1000 ? 1000 : (int)left);
+		if (n < 0 && errno != EINTR) {
+			o = SANDBOX_CRASHED;
+			break;
+		}
+		if (n <= 0)
+			continue;
+		if (cap - len < 65536) {
+			size_t ncap = cap ? cap * 2 : 1 << 20;
+			uint8_t *nb;
+
+			if (ncap > max_out + 1)
+				ncap = max_out + 1;
+			if (ncap <= len) {
+				o = SANDBOX_TOO_BIG;
+				break;
+			}
+			if (!(nb = realloc(buf, ncap + 1))) {
+				o = SANDBOX_MEM_LIMIT;
+				break;
+			}
+			buf = nb;
+			cap = ncap;
+		}
+		n = read(p[0], buf + len, cap - len);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0)
+			break;
+		len += (size_t)n;
+		if (len > max_out) {
+			o = SANDBOX_TOO_BIG;
+			break;
+		}
+	}
+	close(p[0]);
+	if (o != SANDBOX_OK)
+		kill(pid, SIGKILL);
+	while (waitpid(pid, &ws, 0) < 0 && errno == EINTR)
+		;
+	if (o == SANDBOX_OK) {
+		if (WIFSIGNALED(ws)) {
+			int sig = WTERMSIG(ws);
+
+			*status = sig;
+			o = sig == SIGABRT ? SANDBOX_ABORTED : sig == SIGXCPU ? SANDBOX_CPU_LIMIT :
+			    sig == SIGSYS ? SANDBOX_SYSCALL : sig == SIGKILL ? SANDBOX_CPU_LIMIT :
+			    SANDBOX_CRASHED;
+		} else if (WEXITSTATUS(ws)) {
+			*status = WEXITSTATUS(ws);
+			o = *status == SANDBOX_EXIT_NOMEM ? SANDBOX_MEM_LIMIT : SANDBOX_CRASHED;
+		}
+	}
+	if (o != SANDBOX_OK) {
+		free(buf);
+		return o;
+	}
+	if (buf)
+		buf[len] = 0;
+	*out = buf;
+	*outlen = len;
+	return o;
+}
+
+const char *sandbox_outcome_str(enum sandbox_outcome o)
+{
+	switch (o) {
+	case SANDBOX_OK: return "succeeded";
+	case SANDBOX_CRASHED: return "crashed";
+	case SANDBOX_ABORTED: return "aborted";
+	case SANDBOX_CPU_LIMIT: return "exceeded its CPU-time limit";
+	case SANDBOX_MEM_LIMIT: return "ran out of its memory limit";
+	case SANDBOX_TIMEOUT: return "timed out";
+	case SANDBOX_SYSCALL: return "made a forbidden system call";
+	case SANDBOX_TOO_BIG: return "produced an oversized result";
+	case SANDBOX_NO_CHILD: return "could not be started";
+	}
+	return "failed";
+}
