@@ -20,7 +20,7 @@
 /* Largest accepted dimension and pixel count: anything bigger is refused
  * as an impossible size before any allocation. */
 #define IMAGE_MAX_DIM     65536
-#define IMAGE_MAX_PIXELS  (1ull << 30)
+#define IMAGE_MAX_PIXELS  (1ull << 28)	/* 268 Mpx; README "Limits" */
 
 struct image {
 	int width;
@@ -40,7 +40,11 @@ int image_read_pnm(const char *path, struct image *img, struct errbuf *eb);
 
 /* Any format OpenImageIO knows, chosen by the file name's extension
  * (png, jpg, tif, exr, bmp, gif, ppm...). Loaded images are converted to
- * 8 bits per channel; channels is 1, 3 or 4. */
+ * 8 bits per channel; channels is 1, 3 or 4. The decoder runs in a
+ * sandboxed child (common/sandbox.h) writing into shared memory: a header
+ * over IMAGE_MAX_DIM / IMAGE_MAX_PIXELS is refused before any pixel is
+ * decoded, missing scanlines or tiles (a truncated file) are an error, and a
+ * decoder crash, limit or timeout is an error naming the file. */
 int image_load(const char *path, struct image *img, struct errbuf *eb);
 int image_save(const char *path, const struct image *img, struct errbuf *eb);
 

@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
+#include <sched.h>
 #include <seccomp.h>
 #include <signal.h>
 #include <stdlib.h>
@@ -86,8 +87,8 @@ static int install_seccomp(int allow_threads)
 		SCMP_SYS(sysinfo), SCMP_SYS(sched_getaffinity), SCMP_SYS(prlimit64),
 		SCMP_SYS(getrlimit), SCMP_SYS(uname), SCMP_SYS(ioctl), SCMP_SYS(nanosleep),
 		SCMP_SYS(clock_nanosleep), SCMP_SYS(set_robust_list), SCMP_SYS(rseq),
+		SCMP_SYS(ftruncate),
 	};
-	static const int thread_calls[] = { SCMP_SYS(clone), SCMP_SYS(clone3) };
 	scmp_filter_ctx ctx = seccomp_init(SCMP_ACT_KILL_PROCESS);
 	int rc = 0;
 
@@ -101,8 +102,13 @@ static int install_seccomp(int allow_threads)
 	if (!rc)
 		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, SCMP_SYS(open), 1,
 				      SCMP_A1(SCMP_CMP_MASKED_EQ, O_ACCMODE, O_RDONLY));
-	for (size_t i = 0; allow_threads && i < 2 && !rc; i++)
-		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, thread_calls[i], 0);
+	/* threads only (CLONE_THREAD), never a new process; clone3's flags are
+	 * out of reach of the filter, so it says ENOSYS and libc falls back */
+	if (allow_threads && !rc)
+		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, SCMP_SYS(clone), 1,
+				      SCMP_A0(SCMP_CMP_MASKED_EQ, CLONE_THREAD, CLONE_THREAD));
+	if (allow_threads && !rc)
+		rc = seccomp_rule_add(ctx, SCMP_ACT_ERRNO(ENOSYS), SCMP_SYS(clone3), 0);
 	if (!rc)
 		rc = seccomp_load(ctx);
 	seccomp_release(ctx);
