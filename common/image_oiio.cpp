@@ -126,9 +126,12 @@ extern "C" int image_load(const char *path, struct image *img, struct errbuf *eb
 				  strerror(status));
 	}
 	if (o != SANDBOX_OK) {
+		char how[80];
+
 		close(shm);
+		sandbox_describe(o, status, how, sizeof(how));
 		return errbuf_set(eb, -EINVAL, "%s: the image decoder failed on this file (%s) — the "
-				  "file is damaged or not an image", path, sandbox_outcome_str(o));
+				  "file is damaged or not an image", path, how);
 	}
 	if (outlen >= 4 && !memcmp(out, "SFE1", 4)) {
 		std::string m((const char *)out + 4, outlen - 4);

@@ -6,6 +6,7 @@
 #include <poll.h>
 #include <sched.h>
 #include <seccomp.h>
+#include <stdio.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
@@ -26,7 +27,24 @@
 #endif
 
 /* Child exit codes the parent turns into outcomes. */
-#define SANDBOX_EXIT_NOMEM  77
+#define SANDBOX_EXIT_NOMEM    77
+#define SANDBOX_EXIT_SYSCALL  78	/* after "SYS!" + the call's number on the pipe */
+
+static int sandbox_out_fd = -1;
+
+/* SIGSYS from the filter (SCMP_ACT_TRAP): say which call, then die. */
+static void sandbox_on_sigsys(int sig, siginfo_t *si, void *uc)
+{
+	char rec[8] = { 'S', 'Y', 'S', '!' };
+	int nr = si->si_syscall;
+
+	(void)sig;
+	(void)uc;
+	memcpy(rec + 4, &nr, sizeof(nr));
+	if (write(sandbox_out_fd, rec, sizeof(rec)) < 0)
+		_exit(SANDBOX_EXIT_SYSCALL);
+	_exit(SANDBOX_EXIT_SYSCALL);
+}
 
 int sandbox_write_all(int fd, const void *buf, size_t len)
 {
@@ -89,13 +107,23 @@ static int install_seccomp(int allow_threads)
 		SCMP_SYS(clock_nanosleep), SCMP_SYS(set_robust_list), SCMP_SYS(rseq),
 		SCMP_SYS(ftruncate),
 	};
-	scmp_filter_ctx ctx = seccomp_init(SCMP_ACT_KILL_PROCESS);
+	static const int san_calls[] = {
+		SCMP_SYS(pipe), SCMP_SYS(pipe2), SCMP_SYS(dup), SCMP_SYS(dup2), SCMP_SYS(dup3),
+		SCMP_SYS(prctl), SCMP_SYS(getrusage), SCMP_SYS(getppid), SCMP_SYS(personality),
+		SCMP_SYS(sched_getaffinity),
+	};
+	scmp_filter_ctx ctx = seccomp_init(SCMP_ACT_TRAP);
 	int rc = 0;
 
 	if (!ctx)
 		return -ENOMEM;
 	for (size_t i = 0; i < sizeof(calls) / sizeof(calls[0]) && !rc; i++)
 		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, calls[i], 0);
+	/* the sanitizer runtimes probe memory through a pipe and report through
+	 * dup'ed fds: harmless here, and without them their reports would read
+	 * as forbidden calls instead of the crash they are */
+	for (size_t i = 0; SANDBOX_UNDER_ASAN && i < sizeof(san_calls) / sizeof(san_calls[0]) && !rc; i++)
+		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, san_calls[i], 0);
 	if (!rc)
 		rc = seccomp_rule_add(ctx, SCMP_ACT_ALLOW, SCMP_SYS(openat), 1,
 				      SCMP_A2(SCMP_CMP_MASKED_EQ, O_ACCMODE, O_RDONLY));
@@ -130,6 +158,15 @@ static void child_main(sandbox_fn fn, void *arg, int in_fd, int out_fd,
 		struct rlimit r = { as, as };
 
 		setrlimit(RLIMIT_AS, &r);
+	}
+	{
+		struct sigaction sa;
+
+		memset(&sa, 0, sizeof(sa));
+		sa.sa_sigaction = sandbox_on_sigsys;
+		sa.sa_flags = SA_SIGINFO;
+		sandbox_out_fd = out_fd;
+		sigaction(SIGSYS, &sa, NULL);
 	}
 	if (install_seccomp(opts && opts->allow_threads))
 		_exit(3);
@@ -242,6 +279,11 @@ enum sandbox_outcome sandbox_run(sandbox_fn fn, void *arg, int in_fd,
 		} else if (WEXITSTATUS(ws)) {
 			*status = WEXITSTATUS(ws);
 			o = *status == SANDBOX_EXIT_NOMEM ? SANDBOX_MEM_LIMIT : SANDBOX_CRASHED;
+			if (*status == SANDBOX_EXIT_SYSCALL) {
+				o = SANDBOX_SYSCALL;
+				if (len >= 8 && !memcmp(buf + len - 8, "SYS!", 4))
+					memcpy(status, buf + len - 4, sizeof(int));
+			}
 		}
 	}
 	if (o != SANDBOX_OK) {
@@ -269,4 +311,14 @@ const char *sandbox_outcome_str(enum sandbox_outcome o)
 	case SANDBOX_NO_CHILD: return "could not be started";
 	}
 	return "failed";
+}
+
+void sandbox_describe(enum sandbox_outcome o, int status, char *buf, size_t n)
+{
+	if (o == SANDBOX_SYSCALL && status > 0)
+		snprintf(buf, n, "%s: number %d", sandbox_outcome_str(o), status);
+	else if (o == SANDBOX_TIMEOUT)
+		snprintf(buf, n, "%s", sandbox_outcome_str(o));
+	else
+		snprintf(buf, n, "%s", sandbox_outcome_str(o));
 }

@@ -6,7 +6,7 @@
  * (RLIMIT_AS; not in sanitizer builds, whose shadow memory already exceeds
  * any sane limit) and a CPU-time limit (RLIMIT_CPU), then a libseccomp
  * syscall allow-list (read/write/memory/exit, openat read-only; anything else
- * kills it), then runs the caller's function, which writes its result to the
+ * stops it with SIGSYS, reported with the call's number), then runs the caller's function, which writes its result to the
  * pipe. The parent reads the result (bounded), enforces a wall-clock timeout
  * and tells how the child ended. A crash, abort, limit or timeout in the child
  * becomes an outcome, never a signal in the caller.
@@ -53,7 +53,8 @@ struct sandbox_opts {
 /* Runs fn in a limited child with in_fd as its one input fd (-1: none).
  * On SANDBOX_OK, *out (malloc'ed, caller frees, NUL-terminated beyond *outlen)
  * holds what the child wrote. Returns the outcome; *status gets the child's
- * exit status or signal number for messages. */
+ * exit status or signal number for messages (for SANDBOX_SYSCALL: the
+ * system call's number). */
 enum sandbox_outcome sandbox_run(sandbox_fn fn, void *arg, int in_fd,
 				 const struct sandbox_opts *opts, size_t max_out,
 				 uint8_t **out, size_t *outlen, int *status);
@@ -61,6 +62,9 @@ enum sandbox_outcome sandbox_run(sandbox_fn fn, void *arg, int in_fd,
 /* Words for an outcome: "crashed", "aborted", "exceeded its CPU-time limit",
  * ... (static string). */
 const char *sandbox_outcome_str(enum sandbox_outcome o);
+
+/* The outcome in words with its detail (the forbidden call's number) into buf. */
+void sandbox_describe(enum sandbox_outcome o, int status, char *buf, size_t n);
 
 /* Writes all of buf to fd (retrying short writes); 0 or -errno. */
 int sandbox_write_all(int fd, const void *buf, size_t len);

@@ -282,9 +282,13 @@ int mesh_assimp_load(const char *path, struct mesh *m, struct errbuf *eb)
 		return errbuf_set(eb, -EINVAL, "%s: the %s importer ran out of memory on this file "
 				  "(limit %llu MiB) — the file is damaged or too big", path, fmt,
 				  SANDBOX_AS_BYTES >> 20);
-	if (o != SANDBOX_OK)
+	if (o != SANDBOX_OK) {
+		char how[80];
+
+		sandbox_describe(o, status, how, sizeof(how));
 		return errbuf_set(eb, -EINVAL, "%s: the %s importer failed on this file (%s) — the "
-				  "file is damaged or not %s", path, fmt, sandbox_outcome_str(o), fmt);
+				  "file is damaged or not %s", path, fmt, how, fmt);
+	}
 	rc = mesh_ipc_decode(out, outlen, path, m, eb);
 	free(out);
 	return rc == -EPROTO ? -EINVAL : rc;
