@@ -4,6 +4,7 @@
  * decoder crash or a decompression bomb cannot take the caller down. */
 #include <OpenImageIO/imageio.h>
 
+#include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -16,6 +17,7 @@
 
 extern "C" {
 #include "common/image.h"
+#include "common/image_header.h"
 #include "common/sandbox.h"
 }
 
@@ -115,6 +117,18 @@ extern "C" int image_load(const char *path, struct image *img, struct errbuf *eb
 		return errbuf_set(eb, -EINVAL, "%s: not a regular file", path);
 	if (st.st_size == 0)
 		return errbuf_set(eb, -EINVAL, "%s: an empty file, not an image", path);
+	{
+		uint8_t head[IMAGE_HEADER_BYTES];
+		int fd = open(path, O_RDONLY | O_CLOEXEC);
+		ssize_t n = fd < 0 ? -1 : pread(fd, head, sizeof(head), 0);
+
+		if (fd >= 0)
+			close(fd);
+		if (n < 0)
+			return errbuf_set(eb, -errno, "%s: cannot read: %s", path, strerror(errno));
+		if ((rc = image_header_check(head, (size_t)n, path, eb)))
+			return rc;
+	}
 	if ((shm = memfd_create("scanfit-image", MFD_CLOEXEC)) < 0)
 		return errbuf_set(eb, -errno, "%s: no shared memory for decoding: %s", path,
 				  strerror(errno));

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -187,6 +188,23 @@ struct import_job {
 	int by_path;		/* formats with external files (glTF): assimp opens them */
 };
 
+/* assimp's warnings that mean it changed the data rather than refused it
+ * ("Some faces had out-of-range indices. Those faces were dropped."): the
+ * first one is kept and turns the import into a refusal. */
+static char import_dropped[200];
+
+static void import_log(const char *msg, char *user)
+{
+	(void)user;
+	if (!import_dropped[0] && (strstr(msg, "out-of-range") || strstr(msg, "out of range")) &&
+	    strncmp(msg, "Info", 4) && strncmp(msg, "Debug", 5)) {
+		const char *t = strstr(msg, ": ");
+
+		snprintf(import_dropped, sizeof(import_dropped), "%s", t ? t + 2 : msg);
+		import_dropped[strcspn(import_dropped, "\n")] = 0;
+	}
+}
+
 /* Child side: read the input fd, import, send the mesh or the refusal. */
 static int import_child(void *arg, int in_fd, int out_fd)
 {
@@ -209,8 +227,18 @@ static int import_child(void *arg, int in_fd, int out_fd)
 			got += (size_t)n;
 		}
 	}
+	{
+		struct aiLogStream ls = { import_log, NULL };
+
+		aiAttachLogStream(&ls);
+	}
 	rc = assimp_import(j->path, buf, got, j->hint, &m, &eb);
 	free(buf);
+	if (!rc && import_dropped[0]) {
+		mesh_free(&m);
+		rc = errbuf_set(&eb, -EINVAL, "faces reference missing vertices (the importer says: "
+				"%s)", import_dropped);
+	}
 	if (rc == -ENOMEM)
 		return rc;
 	if (rc ? mesh_ipc_encode_error(eb.msg, &msg, &len) : mesh_ipc_encode(&m, &msg, &len))
@@ -264,13 +292,18 @@ int mesh_assimp_load(const char *path, struct mesh *m, struct errbuf *eb)
 	job.size = (size_t)st.st_size;
 	job.by_path = !strcmp(ext, "gltf");
 	if (!strcmp(ext, "ply")) {
-		char head[PLY_HEADER_MAX];
-		ssize_t n = pread(fd, head, sizeof(head), 0);
+		/* assimp believes PLY counts: check them against the data first */
+		void *d = mmap(NULL, job.size, PROT_READ, MAP_PRIVATE, fd, 0);
 
-		if (n < 0 || (rc = ply_header_check(head, (size_t)n, (unsigned long long)st.st_size,
-						    path, eb))) {
+		if (d == MAP_FAILED) {
 			close(fd);
-			return n < 0 ? errbuf_set(eb, -EIO, "%s: read failed", path) : rc;
+			return errbuf_set(eb, -EIO, "%s: cannot map: %s", path, strerror(errno));
+		}
+		rc = ply_check(d, job.size, path, eb);
+		munmap(d, job.size);
+		if (rc) {
+			close(fd);
+			return rc;
 		}
 	}
 	o = sandbox_run(import_child, &job, fd, &opts, mesh_ipc_max_len(), &out, &outlen, &status);

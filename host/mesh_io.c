@@ -112,7 +112,10 @@ int mesh_load_annotated(const char *path, struct mesh *m, struct annotations *a,
 			char why[sizeof(eb->msg)];
 
 			memcpy(why, eb->msg, sizeof(why));
-			errbuf_set(eb, rc, "%s (annotations of %s)", why, path);
+			if (strstr(why, ap))
+				errbuf_set(eb, rc, "%s (annotations of %s)", why, path);
+			else
+				errbuf_set(eb, rc, "%s: %s (annotations of %s)", ap, why, path);
 		}
 		annot_free(a);
 		mesh_free(m);

@@ -3,7 +3,8 @@
 # scanfit info / fit --model --texture --meta --correspondences / render / export:
 # each exits with its documented code (README "Exit codes"), names the file and the
 # problem, leaves no output behind, ends within its time bound and provokes no
-# sanitizer report (this runs in the ASan+UBSan build too).
+# sanitizer report (this runs in the ASan+UBSan build too). HOSTILE_ALL=1 adds the
+# "extra" tier of the manifest; HOSTILE_TIMEOUT sets the per-run bound (s).
 set -u
 B=${BUILDDIR:-build}
 S="$B/scanfit"
@@ -55,7 +56,9 @@ pass "$(cat "$T/gen.log")"
 sanitizer_re='AddressSanitizer|UndefinedBehaviorSanitizer|LeakSanitizer|runtime error:|Sanitizer'
 start=$SECONDS
 n=0
-while IFS=$'\t' read -r action file codes why named; do
+skipped=0
+while IFS=$'\t' read -r action file codes why named tier; do
+	if [ "$tier" != core ] && [ -z "${HOSTILE_ALL:-}" ]; then skipped=$((skipped + 1)); continue; fi
 	f="$T/h/$file"
 	out="$T/out/o"
 	rm -rf "$T/out" && mkdir -p "$T/out"
@@ -69,6 +72,7 @@ while IFS=$'\t' read -r action file codes why named; do
 			  --out "$out.session.json") ;;
 	fit-annot)   # annotations are read beside their model: M.annot.json
 		     cp "$T/h/seed.obj" "$T/out/m.obj" && cp "$f" "$T/out/m.obj.annot.json"
+		     named=m.obj.annot.json
 		     cmd=("$S" info "$T/out/m.obj") ;;
 	render)      cmd=("$S" render "$f" --out "$out.views" --size 64x80) ;;
 	export)      cmd=("$S" export "$f" --glb "$out.glb" --obj "$out.obj" --ply "$out.ply") ;;
@@ -103,3 +107,4 @@ while IFS=$'\t' read -r action file codes why named; do
 	pass "$what: exit $rc in ${dt}s: ${msg:-ok}"
 done < "$T/h/manifest.tsv"
 echo "hostile_files: $n files run in $((SECONDS - start))s"
+[ "$skipped" -eq 0 ] || echo "SKIP: $skipped extra hostile variants (same failure paths as core ones; HOSTILE_ALL=1 runs them)"
