@@ -150,7 +150,16 @@ static void child_main(sandbox_fn fn, void *arg, int in_fd, int out_fd,
 	struct rlimit core = { 0, 0 };
 	int rc;
 
+	sigset_t none;
+
 	close_all_but(in_fd, out_fd);
+	/* the caller's handlers (a test framework's, a GUI's, a sanitizer's)
+	 * must not turn a crash here into anything but a signal death */
+	for (int sig = 1; sig < NSIG; sig++)
+		if (sig != SIGKILL && sig != SIGSTOP)
+			signal(sig, SIG_DFL);
+	sigemptyset(&none);
+	sigprocmask(SIG_SETMASK, &none, NULL);
 	setrlimit(RLIMIT_CPU, &cpu);
 	setrlimit(RLIMIT_CORE, &core);
 	if (!SANDBOX_UNDER_ASAN) {

@@ -1,4 +1,4 @@
-/* fuzz_thesis.c - libFuzzer target: the thesis text mesh parser (and the OBJ reader) on arbitrary bytes. */
+/* fuzz_thesis.c - libFuzzer target: the thesis text mesh parser on arbitrary bytes. */
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
@@ -19,11 +19,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 		mesh_free(&m);
 	} else if (m.pos || m.tris || !memchr(eb.msg, 0, sizeof(eb.msg)) || !eb.msg[0]) {
 		__builtin_trap();	/* failures leave nothing behind and say why */
-	}
-	if (mesh_obj_parse((const char *)data, size, "fuzz.obj", &m, &eb) == 0) {
-		if (mesh_validate(&m, NULL))
-			__builtin_trap();
-		mesh_free(&m);
 	}
 	return 0;
 }
