@@ -4,7 +4,7 @@
  * and the sandboxed assimp child: the PLY structure walk (ply_check) and the
  * strict decoder of what the child sends back (mesh_ipc_decode). Inputs that
  * the PLY walk accepts are also imported end to end (mesh_assimp_load: fork,
- * limits, seccomp, assimp, pipe, decode) as .ply or .glb by their magic
+ * limits, seccomp, assimp, pipe, decode; one input in 8) as .ply or .glb by their magic
  * (anything else as .stl or .fbx by the size), so a decoder crash must come back as a message, never a signal here.
  */
 #include <stddef.h>
@@ -19,6 +19,15 @@
 #include "host/ply_header.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+static unsigned fuzz_hash(const uint8_t *d, size_t n)
+{
+	unsigned h = 2166136261u;
+
+	for (size_t i = 0; i < n; i++)
+		h = (h ^ d[i]) * 16777619u;
+	return h;
+}
 
 static void check_failure(const struct mesh *m, const struct errbuf *eb)
 {
@@ -52,7 +61,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 
 	/* the PLY walk, then the whole isolated import */
 	ply_ok = ply_check((const char *)data, size, "fuzz.ply", &eb) == 0;
-	if (size < 4 || (!ply_ok && !memcmp(data, "ply", 3)))
+	/* a fork per input is slow under ASan: import end to end one input in 8
+	 * (by content), so the in-process checks above keep their throughput */
+	if (size < 4 || (!ply_ok && !memcmp(data, "ply", 3)) || fuzz_hash(data, size) % 8)
 		return 0;
 	snprintf(path, sizeof(path), "/tmp/fuzz_model_%d.%s", (int)getpid(),
 		 !memcmp(data, "ply", 3) ? "ply" : !memcmp(data, "glTF", 4) ? "glb" : exts[size % 2]);
