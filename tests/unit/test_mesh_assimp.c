@@ -176,6 +176,33 @@ static void test_assimp_formats_and_errors(void **state)
 	assert_non_null(strstr(eb.msg, "garbage.fbx: "));
 	printf("checked: garbage .fbx -> \"%s\"\n", eb.msg);
 	unlink(path);
+	/* a face that references a vertex the file does not have: refused, not dropped */
+	snprintf(path, sizeof(path), "%s/badface.ply", dir);
+	f = fopen(path, "w");
+	fputs("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+	      "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+	      "end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n3 0 2 7\n", f);
+	fclose(f);
+	assert_int_equal(mesh_load(path, &m, &eb), -EINVAL);
+	assert_null(m.pos);
+	assert_non_null(strstr(eb.msg, "badface.ply: "));
+	assert_non_null(strstr(eb.msg, "face 1 references vertex 7, but the file has only 4 vertices"));
+	printf("checked: PLY face with a missing vertex -> \"%s\"\n", eb.msg);
+	unlink(path);
+	/* an OFF header claiming 1e9 vertices: assimp allocates for them in the
+	 * child, which hits its address-space limit; the caller gets a message */
+	snprintf(path, sizeof(path), "%s/big.off", dir);
+	f = fopen(path, "w");
+	fputs("OFF\n1000000000 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", f);
+	fclose(f);
+#if defined(__SANITIZE_ADDRESS__)
+	printf("SKIP: 1e9-vertex OFF: the sanitizer build has no address-space limit (it would run into the 90 s timeout)\n");
+#else
+	assert_int_equal(mesh_load(path, &m, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "big.off: the OFF importer ran out of memory"));
+	printf("checked: 1e9-vertex OFF -> \"%s\"\n", eb.msg);
+#endif
+	unlink(path);
 	assert_int_equal(mesh_load("noextension", &m, &eb), -EINVAL);
 	assert_non_null(strstr(eb.msg, "no file extension"));
 	rmdir(dir);
