@@ -292,11 +292,18 @@ def tiff(w, h, rows, dim=None, rows_per_strip=8):
 
 
 png_seed = png(w, h, rows)
+# the correspondences scaled to the small images, for fit --texture cases
+with open(os.path.join(SEEDS, "corr.json")) as f:
+    c0 = json.load(f)
+c0 = c0["correspondences"] if isinstance(c0, dict) else c0
+with open(os.path.join(OUT, "corr_small.json"), "w") as f:
+    json.dump([dict(p, x=p["x"] * w / W0, y=p["y"] * h / H0) for p in c0], f)
 tif_seed = tiff(w, h, rows)
 ppm_seed = b"P6\n%d %d\n255\n" % (w, h) + b"".join(rows)
 put("seed.png", png_seed, "info", "0", "seed: PNG")
 put("seed.tif", tif_seed, "info", "0", "seed: TIFF")
 put("seed.ppm", ppm_seed, "info", "0", "seed: PPM")
+put("seed_fit.png", png_seed, "fit-texture", "0", "seed: a PNG photo fitted by its corners")
 put("png_trunc.png", png_seed[:len(png_seed) // 2], "fit-texture", "3", "PNG cut to half")
 put("png_flip.png", flips(png_seed, 5, 40), "info", "0|3", "5 bit flips")
 put("png_bomb.png", png(w, h, rows, 30000, 30000), "fit-texture", "3",
@@ -404,7 +411,8 @@ put("sess_model.session.json",
                          s.pop("result", None))), "export", "3",
     "a session whose model is a crashing PLY", "ply_face255.ply")
 put("sess_texture.session.json",
-    sess_with(lambda s: s.update(texture=os.path.abspath(os.path.join(OUT, "tif_half.tif")))),
+    sess_with(lambda s: s.update(texture=os.path.abspath(os.path.join(OUT, "tif_half.tif")),
+                                 meta="")),
     "render", "3", "a session whose texture is a half TIFF", "tif_half.tif")
 put("sess_zero.session.json", b"", "export", "3", "zero-size file")
 

@@ -65,7 +65,7 @@ while IFS=$'\t' read -r action file codes why named tier; do
 	case $action in
 	info)        cmd=("$S" info "$f") ;;
 	fit-model)   cmd=("$S" fit --model "$f" --texture "$T/seeds/scan.ppm" --out "$out.session.json") ;;
-	fit-texture) cmd=("$S" fit --texture "$f" --no-meta --correspondences "$T/seeds/corr.json"
+	fit-texture) cmd=("$S" fit --texture "$f" --no-meta --correspondences "$T/h/corr_small.json"
 			  --out "$out.session.json") ;;
 	fit-meta)    cmd=("$S" fit --texture "$T/seeds/scan.ppm" --meta "$f" --out "$out.session.json") ;;
 	fit-corr)    cmd=("$S" fit --texture "$T/seeds/scan.ppm" --correspondences "$f"
