@@ -189,22 +189,35 @@ static void test_assimp_formats_and_errors(void **state)
 	assert_non_null(strstr(eb.msg, "face 1 references vertex 7, but the file has only 4 vertices"));
 	printf("checked: PLY face with a missing vertex -> \"%s\"\n", eb.msg);
 	unlink(path);
-	/* an OFF header claiming 1e9 vertices: assimp allocates for them in the
-	 * child, which hits its address-space limit; the caller gets a message */
+	assert_int_equal(mesh_load("noextension", &m, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "no file extension"));
+	rmdir(dir);
+}
+
+/* An OFF header claiming 1e9 vertices: assimp allocates for them in the
+ * child, which hits its address-space limit; the caller gets a message. */
+static void test_assimp_memory_limit(void **state)
+{
+	char dir[] = "/tmp/test_assimp_XXXXXX", path[256];
+	struct mesh m;
+	struct errbuf eb = { "" };
+	FILE *f;
+
+	(void)state;
+#if defined(__SANITIZE_ADDRESS__)
+	printf("SKIP: the sanitizer build sets no address-space limit on the importer child (its shadow memory exceeds any), so a 1e9-vertex OFF runs into the 90 s timeout instead\n");
+	skip();
+#endif
+	assert_non_null(mkdtemp(dir));
 	snprintf(path, sizeof(path), "%s/big.off", dir);
 	f = fopen(path, "w");
 	fputs("OFF\n1000000000 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", f);
 	fclose(f);
-#if defined(__SANITIZE_ADDRESS__)
-	printf("SKIP: 1e9-vertex OFF: the sanitizer build has no address-space limit (it would run into the 90 s timeout)\n");
-#else
 	assert_int_equal(mesh_load(path, &m, &eb), -EINVAL);
+	assert_null(m.pos);
 	assert_non_null(strstr(eb.msg, "big.off: the OFF importer ran out of memory"));
 	printf("checked: 1e9-vertex OFF -> \"%s\"\n", eb.msg);
-#endif
 	unlink(path);
-	assert_int_equal(mesh_load("noextension", &m, &eb), -EINVAL);
-	assert_non_null(strstr(eb.msg, "no file extension"));
 	rmdir(dir);
 }
 
@@ -265,6 +278,7 @@ int main(void)
 		cmocka_unit_test(test_obj_malformed),
 		cmocka_unit_test(test_obj_quads_negative_seams),
 		cmocka_unit_test(test_assimp_formats_and_errors),
+		cmocka_unit_test(test_assimp_memory_limit),
 		cmocka_unit_test(test_fbx_gltf_from_assimp_exporter),
 	};
 
