@@ -311,6 +311,7 @@ put("png_bomb.png", png(w, h, rows, 30000, 30000), "fit-texture", "3",
 put("png_magic.png", b"\x89PNX" + png_seed[4:], "info", "3", "wrong magic")
 put("png_zero.png", b"", "info", "3", "zero-size file")
 put("tif_half.tif", tif_seed[:len(tif_seed) // 2], "fit-texture", "3", "TIFF cut to half")
+put("tif_half_info.tif", tif_seed[:len(tif_seed) // 2], "info", "3", "TIFF cut to half")
 put("tif_huge.tif", tiff(w, h, rows, dim=(60000, 60000)), "info", "3",
     "60000x60000 declared")
 put("tif_flip.tif", flips(tif_seed, 3, 0), "info", "0|3", "3 bit flips")
