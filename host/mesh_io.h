@@ -18,6 +18,13 @@
  *                       vertex (first-appearance order) and texture
  *                       coordinates are kept per corner. All meshes of the
  *                       scene are concatenated, node transforms applied.
+ *                       assimp runs in a sandboxed child process
+ *                       (common/sandbox.h) and sends back only a mesh that
+ *                       is validated here (host/mesh_ipc.h); PLY files are
+ *                       checked against their header first (host/ply_header.h);
+ *                       a face referencing a missing vertex is refused, and a
+ *                       crash, abort, limit or timeout is "FILE: the FMT
+ *                       importer failed on this file (crashed) — ...".
  *
  * Every loader validates the result (mesh_validate) and on failure leaves
  * *m zeroed and puts "file:line: problem" (or "file: problem") in eb.

@@ -6,6 +6,8 @@
 #                               umockdev's preload library: real device code
 #                               paths against emulated devices)
 # tests/integration/*.sh     -> shell tests printing PASS:/FAIL:/SKIP: lines
+#                               (hostile_files.sh runs the files that
+#                               tests/hostile/make-hostile.py generates)
 # tests/fuzz/fuzz_NAME.c     -> $(BUILDDIR)/fuzz/fuzz_NAME, seeds in
 #                               tests/fuzz/corpus/NAME/
 # tests/bench/               -> bench-NAME targets writing $(BUILDDIR)/bench/NAME.json
