@@ -247,6 +247,16 @@ static int import_child(void *arg, int in_fd, int out_fd)
 	return sandbox_write_all(out_fd, msg, len) ? 1 : 0;
 }
 
+/* MESH_PLY_CHECK_ENV=0 hands PLY files to assimp unchecked: only for
+ * showing that the sandbox contains what the check would have refused
+ * (tests/integration/hostile_files.sh). */
+static int ply_check_disabled(void)
+{
+	const char *e = getenv(MESH_PLY_CHECK_ENV);
+
+	return e && !strcmp(e, "0");
+}
+
 /* "PLY", "glTF", "FBX": the importer's name in messages. */
 static void format_name(const char *ext, char *out, size_t n)
 {
@@ -291,7 +301,7 @@ int mesh_assimp_load(const char *path, struct mesh *m, struct errbuf *eb)
 	}
 	job.size = (size_t)st.st_size;
 	job.by_path = !strcmp(ext, "gltf");
-	if (!strcmp(ext, "ply")) {
+	if (!strcmp(ext, "ply") && !ply_check_disabled()) {
 		/* assimp believes PLY counts: check them against the data first */
 		void *d = mmap(NULL, job.size, PROT_READ, MAP_PRIVATE, fd, 0);
 

@@ -92,6 +92,9 @@ typedef int (*mesh_text_parse_fn)(const char *buf, size_t len, const char *name,
 int mesh_io_load_text(const char *path, mesh_text_parse_fn parse, struct mesh *m,
 		      struct errbuf *eb);
 
+/* Set to "0" to skip the PLY check before assimp (tests of the sandbox only). */
+#define MESH_PLY_CHECK_ENV "SCANFIT_PLY_CHECK"
+
 /* Largest model file the text readers accept (1 GiB). */
 #define MESH_IO_MAX_FILE  (1024ull * 1024 * 1024)
 

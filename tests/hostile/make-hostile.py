@@ -13,7 +13,7 @@ stays cheap to run.
 
 OUT receives the files and OUT/manifest.tsv, one case a line:
   ACTION<TAB>FILE<TAB>CODES<TAB>WHY<TAB>NAMED<TAB>TIER
-ACTION says how the test feeds FILE to scanfit (info, fit-model, fit-texture, fit-meta,
+ACTION says how the test feeds FILE to scanfit (info, info-unchecked, fit-model, fit-texture, fit-meta,
 fit-corr, fit-annot, render, export); CODES the exit codes allowed ("3", or "0|3" for a
 mutation that may leave a valid file, e.g. a bit flip inside a float); WHY the mutation.
 Every mutation is deterministic (fixed offsets and a seeded PRNG) so that a failure can
@@ -185,6 +185,12 @@ put("ply_face0.ply", ply_ascii(V, [T[0], ()] + T[1:]), "info", "3", "a face with
 b = bytearray(bin_seed)
 b[len(bhead) + 12 * len(V)] = 255    # the first face's corner count
 put("ply_face255.ply", bytes(b), "info", "3", "a face claiming 255 corners")
+# the same two with the PLY check switched off (SCANFIT_PLY_CHECK=0): assimp itself
+# aborts / crashes on them, and the sandbox must turn that into the message
+put("raw_face0.ply", ply_ascii(V, [T[0], ()] + T[1:]), "info-unchecked", "3",
+    "0-corner face straight to assimp (it aborts)")
+put("raw_face255.ply", bytes(b), "info-unchecked", "3",
+    "255-corner face straight to assimp (it crashes)")
 put("ply_badindex.ply", ply_ascii(V, T[:7] + [(0, 1, len(V) + 7)] + T[8:]), "fit-model", "3",
     "face 7 references a missing vertex")
 put("ply_negindex.ply", ply_ascii(V, T[:3] + [(0, -5, 2)] + T[4:]), "info", "3",

@@ -64,6 +64,8 @@ while IFS=$'\t' read -r action file codes why named tier; do
 	rm -rf "$T/out" && mkdir -p "$T/out"
 	case $action in
 	info)        cmd=("$S" info "$f") ;;
+	info-unchecked) # PLY check off: the importer's own crash must stay in its sandbox
+		     cmd=(env SCANFIT_PLY_CHECK=0 "$S" info "$f") ;;
 	fit-model)   cmd=("$S" fit --model "$f" --texture "$T/seeds/scan.ppm" --out "$out.session.json") ;;
 	fit-texture) cmd=("$S" fit --texture "$f" --no-meta --correspondences "$T/h/corr_small.json"
 			  --out "$out.session.json") ;;
@@ -98,6 +100,9 @@ while IFS=$'\t' read -r action file codes why named tier; do
 		# the message names the file and says more than its name
 		if ! grep -qF "$named:" "$T/err"; then
 			fail "$what: exit $rc but the message does not name $named: $msg"; continue
+		fi
+		if [ "$action" = info-unchecked ] && ! grep -q "importer failed on this file" "$T/err"; then
+			fail "$what: not the importer-failure message: $msg"; continue
 		fi
 		left=$(cd "$T/out" && find . -mindepth 1 ! -name m.obj ! -name m.obj.annot.json | head -3 | tr '\n' ' ')
 		if [ -n "$left" ]; then
