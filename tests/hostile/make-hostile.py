@@ -44,7 +44,9 @@ EXTRA = {
     "ppm_huge.ppm", "ppm_is_text.ppm", "meta_inf.json", "meta_neg.json", "meta_zero.json",
     "meta_type.json", "corr_landmark_oob.json", "corr_huge.json", "corr_zero.json",
     "annot_nan.json", "annot_deep.json", "sess_trunc_small.session.json",
-    "sess_type.session.json", "sess_zero.session.json",
+    "sess_type.session.json", "sess_zero.session.json", "ply_flip1.ply",
+    "ply_count_more_v.ply", "glb_flip.glb", "png_flip.png", "corr_type.json",
+    "sess_count.session.json",
 }
 
 
