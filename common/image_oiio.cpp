@@ -23,6 +23,22 @@ extern "C" {
 
 using namespace OIIO;
 
+/* OpenImageIO keeps a pool of worker threads once it has used one. A fork
+ * while a worker holds a lock leaves the decoder child waiting for ever (seen:
+ * a TIFF load after a TIFF save timed out), so this process never starts the
+ * pool: OIIO (and OpenEXR through it) run single-threaded here and in the
+ * child. Writes are not parallel in our formats anyway. */
+static void oiio_single_threaded(void)
+{
+	static bool done;
+
+	if (!done) {
+		OIIO::attribute("threads", 1);
+		OIIO::attribute("exr_threads", 1);
+		done = true;
+	}
+}
+
 /* What the decoder child sends back: "SFI1" + width, height, channels (the
  * pixels are in the shared memory fd), or "SFE1" + a message. */
 struct image_reply {
@@ -111,6 +127,7 @@ extern "C" int image_load(const char *path, struct image *img, struct errbuf *eb
 	void *px;
 
 	memset(img, 0, sizeof(*img));
+	oiio_single_threaded();
 	if (stat(path, &st))
 		return errbuf_set(eb, -errno, "%s: cannot open: %s", path, strerror(errno));
 	if (!S_ISREG(st.st_mode))
@@ -182,6 +199,7 @@ extern "C" int image_load(const char *path, struct image *img, struct errbuf *eb
 
 extern "C" int image_save(const char *path, const struct image *img, struct errbuf *eb)
 {
+	oiio_single_threaded();
 	auto out = ImageOutput::create(path);
 	if (!out)
 		return errbuf_set(eb, -EINVAL, "%s: no image writer for this file name", path);
