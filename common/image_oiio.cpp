@@ -23,22 +23,6 @@ extern "C" {
 
 using namespace OIIO;
 
-/* OpenImageIO keeps a pool of worker threads once it has used one. A fork
- * while a worker holds a lock leaves the decoder child waiting for ever (seen:
- * a TIFF load after a TIFF save timed out), so this process never starts the
- * pool: OIIO (and OpenEXR through it) run single-threaded here and in the
- * child. Writes are not parallel in our formats anyway. */
-static void oiio_single_threaded(void)
-{
-	static bool done;
-
-	if (!done) {
-		OIIO::attribute("threads", 1);
-		OIIO::attribute("exr_threads", 1);
-		done = true;
-	}
-}
-
 /* What the decoder child sends back: "SFI1" + width, height, channels (the
  * pixels are in the shared memory fd), or "SFE1" + a message. */
 struct image_reply {
@@ -118,7 +102,7 @@ static int image_child(void *arg, int shm_fd, int out_fd)
 extern "C" int image_load(const char *path, struct image *img, struct errbuf *eb)
 {
 	struct image_job job = { path };
-	struct sandbox_opts opts = { IMAGE_MAX_PIXELS * 4, 1 };
+	struct sandbox_opts opts = { IMAGE_MAX_PIXELS * 4, 1, 0 };
 	struct image_reply r;
 	struct stat st;
 	uint8_t *out = NULL;
@@ -127,7 +111,6 @@ extern "C" int image_load(const char *path, struct image *img, struct errbuf *eb
 	void *px;
 
 	memset(img, 0, sizeof(*img));
-	oiio_single_threaded();
 	if (stat(path, &st))
 		return errbuf_set(eb, -errno, "%s: cannot open: %s", path, strerror(errno));
 	if (!S_ISREG(st.st_mode))
@@ -197,26 +180,67 @@ extern "C" int image_load(const char *path, struct image *img, struct errbuf *eb
 	return 0;
 }
 
-extern "C" int image_save(const char *path, const struct image *img, struct errbuf *eb)
+struct save_job {
+	const char *path;
+	const struct image *img;
+};
+
+/* Child side of image_save: the OpenImageIO write; a refusal as "SFE1" + message. */
+static int image_save_child(void *arg, int in_fd, int out_fd)
 {
-	oiio_single_threaded();
+	const struct save_job *j = (const struct save_job *)arg;
+	const struct image *img = j->img;
+	const char *path = j->path;
+
+	(void)in_fd;
+	OIIO::attribute("threads", 1);
 	auto out = ImageOutput::create(path);
 	if (!out)
-		return errbuf_set(eb, -EINVAL, "%s: no image writer for this file name", path);
+		return image_child_error(out_fd, "no image writer for this file name");
 	ImageSpec spec(img->width, img->height, img->channels, TypeDesc::UINT8);
 	std::string p(path);
 	if (p.size() > 4 && p.compare(p.size() - 4, 4, ".exr") == 0)
 		spec.set_format(TypeDesc::HALF);
-	if (!out->open(path, spec)) {
-		std::string e = out->geterror();
-		return errbuf_set(eb, -EIO, "%s: cannot create: %s", path, e.c_str());
-	}
+	if (!out->open(path, spec))
+		return image_child_error(out_fd, "cannot create: " + first_line(out->geterror()));
 	if (!out->write_image(TypeDesc::UINT8, img->pixels)) {
-		std::string e = out->geterror();
+		std::string e = first_line(out->geterror());
 		out->close();
-		return errbuf_set(eb, -EIO, "%s: write failed: %s", path, e.c_str());
+		return image_child_error(out_fd, "write failed: " + e);
 	}
 	if (!out->close())
-		return errbuf_set(eb, -EIO, "%s: close failed", path);
+		return image_child_error(out_fd, "close failed: " + first_line(out->geterror()));
+	return 0;
+}
+
+/* OpenImageIO starts pool threads for some writes; a fork while one of them
+ * holds a lock leaves the next decoder child stuck (seen: a TIFF load after a
+ * TIFF save in one process timed out). So this process never runs an
+ * OpenImageIO operation itself: writes happen in a forked child too (one
+ * that may create files: no fd closing, no allow-list, the same limits). */
+extern "C" int image_save(const char *path, const struct image *img, struct errbuf *eb)
+{
+	struct save_job job = { path, img };
+	struct sandbox_opts opts = { 0, 1, 1 };
+	uint8_t *out = NULL;
+	size_t outlen = 0;
+	int status = 0;
+	enum sandbox_outcome o = sandbox_run(image_save_child, &job, -1, &opts, 4096, &out, &outlen,
+					     &status);
+
+	if (o == SANDBOX_OK && outlen >= 4 && !memcmp(out, "SFE1", 4)) {
+		std::string m((const char *)out + 4, outlen - 4);
+
+		free(out);
+		return errbuf_set(eb, m.rfind("no image writer", 0) == 0 ? -EINVAL : -EIO, "%s: %s",
+				  path, first_line(m).c_str());
+	}
+	free(out);
+	if (o != SANDBOX_OK) {
+		char how[80];
+
+		sandbox_describe(o, status, how, sizeof(how));
+		return errbuf_set(eb, -EIO, "%s: the image writer failed (%s)", path, how);
+	}
 	return 0;
 }

@@ -151,8 +151,10 @@ static void child_main(sandbox_fn fn, void *arg, int in_fd, int out_fd,
 	int rc;
 
 	sigset_t none;
+	int writer = opts && opts->writer;
 
-	close_all_but(in_fd, out_fd);
+	if (!writer)
+		close_all_but(in_fd, out_fd);
 	/* the caller's handlers (a test framework's, a GUI's, a sanitizer's)
 	 * must not turn a crash here into anything but a signal death */
 	for (int sig = 1; sig < NSIG; sig++)
@@ -177,7 +179,7 @@ static void child_main(sandbox_fn fn, void *arg, int in_fd, int out_fd,
 		sandbox_out_fd = out_fd;
 		sigaction(SIGSYS, &sa, NULL);
 	}
-	if (install_seccomp(opts && opts->allow_threads))
+	if (!writer && install_seccomp(opts && opts->allow_threads))
 		_exit(3);
 	rc = fn(arg, in_fd, out_fd);
 	/* _exit: no atexit handlers (LeakSanitizer's would need ptrace) */

@@ -48,6 +48,8 @@ typedef int (*sandbox_fn)(void *arg, int in_fd, int out_fd);
 struct sandbox_opts {
 	unsigned long long extra_as_bytes;
 	int allow_threads;	/* allow clone() of threads (decoders with thread pools) */
+	int writer;		/* the child writes files the caller named (image_save):
+				 * keeps its fds, no allow-list; limits still apply */
 };
 
 /* Runs fn in a limited child with in_fd as its one input fd (-1: none).
