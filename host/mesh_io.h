@@ -18,6 +18,13 @@
  *                       vertex (first-appearance order) and texture
  *                       coordinates are kept per corner. All meshes of the
  *                       scene are concatenated, node transforms applied.
+ *                       assimp runs in a sandboxed child process
+ *                       (common/sandbox.h) and sends back only a mesh that
+ *                       is validated here (host/mesh_ipc.h); PLY files are
+ *                       checked against their header first (host/ply_header.h);
+ *                       a face referencing a missing vertex is refused, and a
+ *                       crash, abort, limit or timeout is "FILE: the FMT
+ *                       importer failed on this file (crashed) — ...".
  *
  * Every loader validates the result (mesh_validate) and on failure leaves
  * *m zeroed and puts "file:line: problem" (or "file: problem") in eb.
@@ -84,6 +91,9 @@ typedef int (*mesh_text_parse_fn)(const char *buf, size_t len, const char *name,
  * (zeroed first; freed on failure). */
 int mesh_io_load_text(const char *path, mesh_text_parse_fn parse, struct mesh *m,
 		      struct errbuf *eb);
+
+/* Set to "0" to skip the PLY check before assimp (tests of the sandbox only). */
+#define MESH_PLY_CHECK_ENV "SCANFIT_PLY_CHECK"
 
 /* Largest model file the text readers accept (1 GiB). */
 #define MESH_IO_MAX_FILE  (1024ull * 1024 * 1024)
