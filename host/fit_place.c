@@ -11,9 +11,7 @@
 #define NP          7		/* yaw, axis_x, axis_z, height0, 3 log scales */
 #define ITER_MAX    60
 #define SCALE_PRIOR 10.0	/* mm of residual per unit of log height scale */
-#define SCALE_XZ    40.0	/* ... per unit of log width against depth */
-#define SCALE_HY    10.0	/* ... per unit of their mean against the height's */
-#define SEAT_SD_MM  10.0	/* the head's centre from the axis: 1 mm of residual per this */
+#define SCALE_ISO   40.0	/* ... per unit of log width or depth against height */
 #define START_TRIES 11		/* axis depth starts tried */
 #define START_SPAN_MM 160.0	/* ... over this span behind the marks */
 
@@ -97,8 +95,6 @@ struct place_prob {
 	double c[3];			/* scale centre */
 	double huber;
 	double k[2];			/* mm per px at the face */
-	int has_seat;
-	double seat[2];			/* model (x, z) expected on the axis */
 };
 
 /* The projection with pose x (yaw in radians, axis, height of y = 0). */
@@ -143,13 +139,7 @@ static double place_cost(const struct place_prob *pr, const double *x)
 		c += r <= pr->huber ? 0.5 * r * r : pr->huber * (r - 0.5 * pr->huber);
 	}
 	c += 0.5 * SCALE_PRIOR * SCALE_PRIOR * x[5] * x[5];
-	if (pr->has_seat) {
-		double ex = (x[1] - pr->seat[0]) * pr->p->unit_mm / SEAT_SD_MM;
-		double ez = (x[2] - pr->seat[1]) * pr->p->unit_mm / SEAT_SD_MM;
-		c += 0.5 * (ex * ex + ez * ez);
-	}
-	c += 0.5 * SCALE_XZ * SCALE_XZ * (x[4] - x[6]) * (x[4] - x[6]);
-	c += 0.5 * SCALE_HY * SCALE_HY * (0.5 * (x[4] + x[6]) - x[5]) * (0.5 * (x[4] + x[6]) - x[5]);
+	c += 0.5 * SCALE_ISO * SCALE_ISO * ((x[4] - x[5]) * (x[4] - x[5]) + (x[6] - x[5]) * (x[6] - x[5]));
 	return c;
 }
 
@@ -195,20 +185,12 @@ static double place_solve(const struct place_prob *pr, double *x, int *iters)
 			double row[NP] = { 0 };
 			row[5] = SCALE_PRIOR;
 			linalg_normal_add(A, b, row, -SCALE_PRIOR * x[5], 1.0, NP);
-			for (int k = 0; k < 2 && pr->has_seat; k++) {
-				double g = pr->p->unit_mm / SEAT_SD_MM;
+			for (int k = 4; k <= 6; k += 2) {
 				memset(row, 0, sizeof(row));
-				row[1 + k] = g;
-				linalg_normal_add(A, b, row, -g * (x[1 + k] - pr->seat[k]), 1.0, NP);
+				row[k] = SCALE_ISO;
+				row[5] = -SCALE_ISO;
+				linalg_normal_add(A, b, row, -SCALE_ISO * (x[k] - x[5]), 1.0, NP);
 			}
-			memset(row, 0, sizeof(row));
-			row[4] = SCALE_XZ;
-			row[6] = -SCALE_XZ;
-			linalg_normal_add(A, b, row, -SCALE_XZ * (x[4] - x[6]), 1.0, NP);
-			memset(row, 0, sizeof(row));
-			row[4] = row[6] = 0.5 * SCALE_HY;
-			row[5] = -SCALE_HY;
-			linalg_normal_add(A, b, row, -SCALE_HY * (0.5 * (x[4] + x[6]) - x[5]), 1.0, NP);
 		}
 		for (;;) {
 			double Ad[NP * NP];
@@ -248,11 +230,10 @@ void fit_place_apply_scale(const struct fit_place_result *r, float *pos, uint32_
 }
 
 int fit_place(struct project *p, const float *pos, const uint32_t *verts, const double *px,
-	      uint32_t n, const double seat[2], double huber_mm, struct fit_place_result *r,
-	      struct errbuf *eb)
+	      uint32_t n, double huber_mm, struct fit_place_result *r, struct errbuf *eb)
 {
 	struct place_prob pr = { p, pos, verts, px, n, { 0 }, huber_mm > 0 ? huber_mm : FIT_HUBER_MM,
-				 { 0, 0 }, seat != NULL, { seat ? seat[0] : 0, seat ? seat[1] : 0 } };
+				 { 0, 0 } };
 	double best[NP] = { 0 }, bestc = INFINITY, hmean = 0, ymin = INFINITY, ymax = -INFINITY;
 	int iters = 0;
 	struct project q;
@@ -282,9 +263,8 @@ int fit_place(struct project *p, const float *pos, const uint32_t *verts, const 
 	for (int t = 0; t < START_TRIES; t++) {
 		double x[NP] = { 0 }, c;
 		int it = 0;
-		x[1] = seat ? seat[0] : pr.c[0];
-		x[2] = (seat ? seat[1] + START_SPAN_MM / 2 / p->unit_mm : pr.c[2]) -
-		       (START_SPAN_MM * t / (START_TRIES - 1)) / p->unit_mm;
+		x[1] = pr.c[0];
+		x[2] = pr.c[2] - (START_SPAN_MM * t / (START_TRIES - 1)) / p->unit_mm;
 		x[3] = hmean - p->unit_mm * pr.c[1];
 		c = place_solve(&pr, x, &it);
 		if (c < bestc) {

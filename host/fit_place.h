@@ -11,10 +11,8 @@
  * [FIT_PLACE_SCALE_MIN, FIT_PLACE_SCALE_MAX] and weakly held at 1. A slit
  * scan sees angles: a scale of width and depth together about the axis
  * changes no column and rows only through the camera's perspective, so
- * width and depth are held together, and their mean weakly to the height
- * scale (which the rows measure in mm): on the truth subjects of
- * make bench-fit a weak hold let a model of other proportions shrink
- * toward the axis to the scale bound.
+ * width and depth are also held weakly to the height scale (which the rows
+ * measure in mm).
  *
  * A plain photo has no station geometry: its camera (DLT) is fitted instead
  * and the scale stays 1 (a single photo cannot separate scale from depth).
@@ -53,18 +51,13 @@ struct fit_place_result {
 
 /* Fits placement and scale. p: a cylinder from project_cylinder_init (its
  * pose is overwritten with the fit); pos: model positions (model units);
- * verts/px: n marked vertices and their texture pixels; seat (may be NULL):
- * the model's (x, z) that the operator seats on the axis, the head's centre,
- * held there with a standard deviation of 10 mm (a slit scan alone can move
- * the axis toward the face while shrinking the head, nearly unseen).
- * huber_mm <= 0 takes
+ * verts/px: n marked vertices and their texture pixels. huber_mm <= 0 takes
  * FIT_HUBER_MM. Returns 0, -EINVAL (fewer than FIT_PLACE_MIN marks, a
  * non-finite number, a projection that is not a cylinder), -EDOM (the marks
  * do not determine the fit: all on one spot or one vertical line). On error
  * p and r are unchanged. */
 int fit_place(struct project *p, const float *pos, const uint32_t *verts, const double *px,
-	      uint32_t n, const double seat[2], double huber_mm, struct fit_place_result *r,
-	      struct errbuf *eb);
+	      uint32_t n, double huber_mm, struct fit_place_result *r, struct errbuf *eb);
 
 /* Applies r's scale to positions in place (nverts points). */
 void fit_place_apply_scale(const struct fit_place_result *r, float *pos, uint32_t nverts);

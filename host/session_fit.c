@@ -72,7 +72,6 @@ struct fit_ctx {
 	struct mesh work;	/* the model as the stages improve it */
 	struct mesh out;
 	double huber;
-	double seat[2];		/* the model's head centre (x, z): on the axis */
 };
 
 static void fit_ctx_free(struct fit_ctx *c)
@@ -581,7 +580,7 @@ static int stage_place(struct session *s, struct fit_ctx *c, struct project *p,
 		}
 		return rc;
 	}
-	rc = fit_place(p, c->work.pos, c->verts, c->px, c->nf, c->seat, c->huber, &pr, &e2);
+	rc = fit_place(p, c->work.pos, c->verts, c->px, c->nf, c->huber, &pr, &e2);
 	if (rc)
 		return errbuf_set(eb, rc, "%s", e2.msg);
 	fit_place_apply_scale(&pr, c->work.pos, c->work.nverts);
@@ -635,7 +634,7 @@ static int stage_shape(struct session *s, struct fit_ctx *c, struct project *p, 
 			total[k] += coef[k];
 		if (place && p->kind == PROJECT_CYLINDER) {
 			struct fit_place_result pr;
-			rc = fit_place(p, c->work.pos, c->verts, c->px, c->nf, c->seat, c->huber, &pr, &e2);
+			rc = fit_place(p, c->work.pos, c->verts, c->px, c->nf, c->huber, &pr, &e2);
 			if (rc)
 				errbuf_set(eb, rc, "%s", e2.msg);
 			else
@@ -793,12 +792,6 @@ static int session_fit_mode(struct session *s, int full, struct errbuf *eb)
 	memset(&c, 0, sizeof(c));
 	memset(rep, 0, sizeof(rep));
 	c.huber = s->st.stages.huber_mm > 0 ? s->st.stages.huber_mm : FIT_HUBER_MM;
-	{
-		float lo[3], hi[3];
-		mesh_bounds(&s->model, lo, hi);
-		c.seat[0] = 0.5 * (lo[0] + hi[0]);
-		c.seat[1] = 0.5 * (lo[2] + hi[2]);
-	}
 	if (!s->model.nverts)
 		return errbuf_set(eb, -EINVAL, "no model loaded");
 	if (!s->texture.pixels)

@@ -126,7 +126,7 @@ static void test_place_recovers_pose(void **state)
 	for (uint32_t i = 0; i < n; i++)
 		truth_pixel(&s->meta, &q, &s->model.pos[3 * verts[i]], &px[2 * i]);
 	assert_int_equal(project_cylinder_init(&p, &s->meta, s->model.unit_mm, &eb), 0);
-	assert_int_equal(fit_place(&p, s->model.pos, verts, px, n, NULL, 0, &r, &eb), 0);
+	assert_int_equal(fit_place(&p, s->model.pos, verts, px, n, 0, &r, &eb), 0);
 	pos = malloc(3 * sizeof(float) * s->model.nverts);
 	memcpy(pos, s->model.pos, 3 * sizeof(float) * s->model.nverts);
 	fit_place_apply_scale(&r, pos, s->model.nverts);
@@ -141,8 +141,8 @@ static void test_place_recovers_pose(void **state)
 	       "reprojection max %.4f px; ray distance before %.1f mm, after %.3f mm\n", n,
 	       r.scale[0], r.scale[1], r.scale[2], r.yaw_deg, r.axis_x, r.axis_z, r.height0_mm,
 	       maxe, r.before.median_mm, r.after.median_mm);
-	/* a slit scan sees angles: the horizontal scale about the axis is held
-	 * to the height's (fit_place.h), so an isotropic truth is recoverable */
+	/* a slit scan sees angles: width and depth are held to the height
+	 * (fit_place.h), so an isotropic truth is what is recoverable */
 	assert_true(fabs(r.scale[1] - 1.04) < 0.005);
 	assert_true(fabs(r.scale[0] - 1.04) < 0.01 && fabs(r.scale[2] - 1.04) < 0.01);
 	assert_true(fabs(r.yaw_deg - 4.0) < 0.1);
@@ -173,18 +173,18 @@ static void test_place_bad_input(void **state)
 		px[2 * i] = s->st.corr[i].x;
 		px[2 * i + 1] = s->st.corr[i].y;
 	}
-	assert_int_equal(fit_place(&p, s->model.pos, verts, px, 3, NULL, 0, &r, &eb), -EINVAL);
+	assert_int_equal(fit_place(&p, s->model.pos, verts, px, 3, 0, &r, &eb), -EINVAL);
 	printf("checked: 3 marks -> \"%s\"\n", eb.msg);
 	assert_non_null(strstr(eb.msg, "at least 4"));
 	px[5] = NAN;
-	assert_int_equal(fit_place(&p, s->model.pos, verts, px, 8, NULL, 0, &r, &eb), -EINVAL);
+	assert_int_equal(fit_place(&p, s->model.pos, verts, px, 8, 0, &r, &eb), -EINVAL);
 	printf("checked: NaN -> \"%s\"\n", eb.msg);
 	assert_non_null(strstr(eb.msg, "mark 2"));
 	/* jaw 0..7 lie at different heights; four vertices of one row do not */
 	for (int i = 0; i < 4; i++)
 		verts[i] = s->annot.landmarks[48 + 6 * (i & 1)];
 	px[5] = 100;
-	assert_int_equal(fit_place(&p, s->model.pos, verts, px, 4, NULL, 0, &r, &eb), -EDOM);
+	assert_int_equal(fit_place(&p, s->model.pos, verts, px, 4, 0, &r, &eb), -EDOM);
 	printf("checked: marks at one height -> \"%s\"\n", eb.msg);
 	session_free(s);
 }
