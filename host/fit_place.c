@@ -8,10 +8,9 @@
 
 #include "host/linalg.h"
 
-#define NP          7		/* yaw, axis_x, axis_z, height0, 3 log scales */
+#define NP          5		/* yaw, axis_x, axis_z, height0, log scale */
 #define ITER_MAX    60
-#define SCALE_PRIOR 10.0	/* mm of residual per unit of log height scale */
-#define SCALE_ISO   40.0	/* ... per unit of log width or depth against height */
+#define SCALE_PRIOR 10.0	/* mm of residual per unit of log scale */
 #define START_TRIES 11		/* axis depth starts tried */
 #define START_SPAN_MM 160.0	/* ... over this span behind the marks */
 
@@ -121,7 +120,7 @@ static void place_residual(const struct place_prob *pr, const double *x, uint32_
 
 	place_pose(pr, x, &q);
 	for (int k = 0; k < 3; k++)
-		m[k] = pr->c[k] + exp(x[4 + k]) * (v[k] - pr->c[k]);
+		m[k] = pr->c[k] + exp(x[4]) * (v[k] - pr->c[k]);
 	project_point_d(&q, m, px);
 	px[0] = project_unwrap_near(&q, pr->px[2 * i], px[0]) - px[0];
 	e[0] = -px[0] * pr->k[0];
@@ -138,25 +137,22 @@ static double place_cost(const struct place_prob *pr, const double *x)
 		r = sqrt(e[0] * e[0] + e[1] * e[1]);
 		c += r <= pr->huber ? 0.5 * r * r : pr->huber * (r - 0.5 * pr->huber);
 	}
-	c += 0.5 * SCALE_PRIOR * SCALE_PRIOR * x[5] * x[5];
-	c += 0.5 * SCALE_ISO * SCALE_ISO * ((x[4] - x[5]) * (x[4] - x[5]) + (x[6] - x[5]) * (x[6] - x[5]));
+	c += 0.5 * SCALE_PRIOR * SCALE_PRIOR * x[4] * x[4];
 	return c;
 }
 
 static void clamp_scales(double *x)
 {
-	for (int k = 0; k < 3; k++) {
-		if (x[4 + k] < log(FIT_PLACE_SCALE_MIN))
-			x[4 + k] = log(FIT_PLACE_SCALE_MIN);
-		if (x[4 + k] > log(FIT_PLACE_SCALE_MAX))
-			x[4 + k] = log(FIT_PLACE_SCALE_MAX);
-	}
+	if (x[4] < log(FIT_PLACE_SCALE_MIN))
+		x[4] = log(FIT_PLACE_SCALE_MIN);
+	if (x[4] > log(FIT_PLACE_SCALE_MAX))
+		x[4] = log(FIT_PLACE_SCALE_MAX);
 }
 
 /* Levenberg-Marquardt with Huber weights (IRLS) from x; returns the cost. */
 static double place_solve(const struct place_prob *pr, double *x, int *iters)
 {
-	const double steps[NP] = { 1e-5, 1e-4, 1e-4, 1e-3, 1e-6, 1e-6, 1e-6 };
+	const double steps[NP] = { 1e-5, 1e-4, 1e-4, 1e-3, 1e-6 };
 	double cost = place_cost(pr, x), mu = 1e-3;
 	int it = 0;
 
@@ -183,14 +179,8 @@ static double place_solve(const struct place_prob *pr, double *x, int *iters)
 		}
 		{
 			double row[NP] = { 0 };
-			row[5] = SCALE_PRIOR;
-			linalg_normal_add(A, b, row, -SCALE_PRIOR * x[5], 1.0, NP);
-			for (int k = 4; k <= 6; k += 2) {
-				memset(row, 0, sizeof(row));
-				row[k] = SCALE_ISO;
-				row[5] = -SCALE_ISO;
-				linalg_normal_add(A, b, row, -SCALE_ISO * (x[k] - x[5]), 1.0, NP);
-			}
+			row[4] = SCALE_PRIOR;
+			linalg_normal_add(A, b, row, -SCALE_PRIOR * x[4], 1.0, NP);
 		}
 		for (;;) {
 			double Ad[NP * NP];
@@ -280,7 +270,7 @@ int fit_place(struct project *p, const float *pos, const uint32_t *verts, const 
 	q = *p;
 	fit_ray_distances(&q, pos, verts, px, n, pr.huber, &r->before, NULL);
 	for (int k = 0; k < 3; k++) {
-		r->scale[k] = exp(best[4 + k]);
+		r->scale[k] = exp(best[4]);
 		r->centre[k] = pr.c[k];
 	}
 	r->yaw_deg = best[0] * 180 / M_PI;

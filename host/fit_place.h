@@ -1,18 +1,24 @@
 /* fit_place.h - the first fit stage: placement and scale of the model from marked points.
  *
  * The method's model scaling, made automatic: the model is turned about the
- * station's axis (yaw), moved (axis position and height) and scaled
- * separately in width (x), height (y) and depth (z) about the centroid of its
- * marked vertices, so that every marked vertex lies as close as possible to
+ * station's axis (yaw), moved (axis position and height) and scaled about
+ * the centroid of its marked vertices, so that every marked vertex lies as close as possible to
  * the ray of its mark (host/project.h, project_ray): the distance in
  * millimetres as reprojection errors (pixels converted to mm at the face,
  * FIT_FACE_RADIUS_MM from the axis), minimised by Gauss-Newton with a Huber loss (iteratively
  * reweighted), so that a few bad marks pull less. The scales are bounded to
- * [FIT_PLACE_SCALE_MIN, FIT_PLACE_SCALE_MAX] and weakly held at 1. A slit
- * scan sees angles: a scale of width and depth together about the axis
- * changes no column and rows only through the camera's perspective, so
- * width and depth are also held weakly to the height scale (which the rows
- * measure in mm).
+ * [FIT_PLACE_SCALE_MIN, FIT_PLACE_SCALE_MAX] and weakly held at 1.
+ *
+ * One scale, not separate width, height and depth scales: a slit scan sees
+ * angles, so a scale of width and depth about the axis changes no column and
+ * rows only through the camera's perspective (4 % of width and depth moved
+ * the reprojection by less than 0.25 px on the built-in head); the rows
+ * measure height in millimetres and so fix the one scale. Fitted separately
+ * (held together by priors), the three scales doubled the 3D landmark error
+ * of the built-in head on the ICT truth subjects of make bench-fit (median
+ * 8.5 -> 4.3 mm with one scale). Width and depth follow the subject in the
+ * shape stage instead (host/fit_shape.h: head, face and jaw width, head
+ * depth), where the landmarks' own layout tells them.
  *
  * A plain photo has no station geometry: its camera (DLT) is fitted instead
  * and the scale stays 1 (a single photo cannot separate scale from depth).
@@ -42,7 +48,7 @@ struct fit_ray_stats {
 };
 
 struct fit_place_result {
-	double scale[3];		/* width, height, depth factors */
+	double scale[3];		/* width, height, depth factors (one scale: equal) */
 	double centre[3];		/* model point they act about */
 	double yaw_deg, axis_x, axis_z, height0_mm;
 	int iterations;
