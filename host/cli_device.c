@@ -34,6 +34,7 @@
 #define SCAN_TIMEOUT_MS     900000	/* a scan must end within this (documented in --help) */
 #define SCAN_LOST_S         20		/* ... and the station must not be silent this long */
 #define SCAN_POLL_S         2.0		/* ask the station's state this often while following */
+#define SCAN_REASON_GRACE_S 1.5		/* wait this long for the reason of an end the state showed */
 #define SCAN_POLL_CALL_MS   3000
 #define DOWNLOAD_STALL_NOTE_S   3.0	/* say so after this long without data */
 #define DOWNLOAD_SLOW_NOTE_S    3.0	/* judge the line's speed after this long */
@@ -760,6 +761,20 @@ static void scan_poll_state(struct link *l, struct watch *w)
 	msg_free(st);
 }
 
+/* An event saying the station refused the remote scan (the operator did not
+ * confirm, or declined): says so and returns true. */
+static bool scan_refused(const struct msg *ev, const char *cmd, struct watch *w)
+{
+	if (ev->type != MSG_EV_CONFIRM || (ev->u.ev_confirm.confirm != MSG_CONFIRM_TIMEOUT &&
+					   ev->u.ev_confirm.confirm != MSG_CONFIRM_DECLINED))
+		return false;
+	progress_finish(&w->bar);
+	fprintf(stderr, "scanfit %s: the station refused the remote scan: %s\n", cmd,
+		ev->u.ev_confirm.text[0] ? ev->u.ev_confirm.text :
+		"the operator did not press the scan button in time");
+	return true;
+}
+
 static int cmd_scan(int argc, char **argv, struct dev_opts *o, int range, long columns,
 		    bool no_wait, bool attach)
 {
@@ -831,12 +846,7 @@ follow:
 		double now;
 
 		if (link_recv(l, &ev, 200) == 0) {
-			if (ev->type == MSG_EV_CONFIRM && (ev->u.ev_confirm.confirm == MSG_CONFIRM_TIMEOUT ||
-							   ev->u.ev_confirm.confirm == MSG_CONFIRM_DECLINED)) {
-				progress_finish(&w.bar);
-				fprintf(stderr, "scanfit %s: the station refused the remote scan: %s\n",
-					argv[0], ev->u.ev_confirm.text[0] ? ev->u.ev_confirm.text :
-					"the operator did not press the scan button in time");
+			if (scan_refused(ev, argv[0], &w)) {
 				msg_free(ev);
 				link_close(l);
 				return CLI_EXIT_REFUSED;
@@ -877,6 +887,19 @@ follow:
 			scan_poll_state(l, &w);
 			next_poll = progress_now() + SCAN_POLL_S;
 		}
+	}
+	/* the state can tell of the end before the event that says why (the
+	 * operator did not confirm, say): give that event a moment */
+	for (double until = progress_now() + SCAN_REASON_GRACE_S;
+	     w.done_ok < 0 && !w.fault && progress_now() < until;) {
+		if (link_recv(l, &ev, 100) != 0)
+			continue;
+		if (scan_refused(ev, argv[0], &w)) {
+			msg_free(ev);
+			link_close(l);
+			return CLI_EXIT_REFUSED;
+		}
+		msg_free(ev);
 	}
 	progress_finish(&w.bar);
 	if (interrupted) {
