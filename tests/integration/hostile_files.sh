@@ -46,8 +46,13 @@ d = sys.argv[1]
 lm = json.load(open(d + "/fit.json"))["predicted_landmarks"]
 # a dozen well-spread landmarks (jaw, brows, nose, eyes, mouth), nudged by 2 px
 keep = [0, 8, 16, 19, 24, 30, 36, 45, 48, 54, 57, 62]
+# (those the station's camera shows inside this short scan: its perspective
+# puts the unfitted chin near the bottom edge)
+m = json.load(open(d + "/scan.json"))
+inside = lambda p: 1 <= p["x"] + 2 < m["columns"] - 1 and 1 <= p["y"] - 1 < m["rows"] - 1
 json.dump({"correspondences": [dict(landmark=p["landmark"], x=p["x"] + 2, y=p["y"] - 1)
-                               for p in lm if p["landmark"] in keep]}, open(d + "/corr.json", "w"))
+                               for p in lm if p["landmark"] in keep and inside(p)]},
+          open(d + "/corr.json", "w"))
 PY
 python3 "$HERE/../hostile/make-hostile.py" "$T/seeds" "$T/h" > "$T/gen.log" 2>&1 ||
 	{ fail "make-hostile.py: $(tail -5 "$T/gen.log")"; exit 0; }
