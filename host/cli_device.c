@@ -23,6 +23,7 @@
 #include "common/msg.h"
 #include "common/scanmeta.h"
 #include "common/transfer.h"
+#include "host/library.h"
 #include "host/progress.h"
 #include "host/station_client.h"
 #include "host/usb_discover.h"
@@ -56,10 +57,13 @@ struct dev_opts {
 	bool timeout_given;	/* --timeout: also "no progress for this long" */
 	int quiet;
 	int progress;		/* 0 auto (TTY), 1 always, -1 never */
+	const char *subject;	/* download: import into the scan library as this subject */
+	const char *library;	/* ... this library (NULL: the default, host/library.h) */
 };
 
 enum { OPT_BAUD = 0x100, OPT_PROGRESS, OPT_NO_PROGRESS, OPT_RANGE, OPT_COLUMNS,
-       OPT_META, OPT_NO_COMPRESS, OPT_SECONDS, OPT_KEEP_RAW, OPT_NO_WAIT, OPT_PARAMS, OPT_ATTACH };
+       OPT_META, OPT_NO_COMPRESS, OPT_SECONDS, OPT_KEEP_RAW, OPT_NO_WAIT, OPT_PARAMS, OPT_ATTACH,
+       OPT_SUBJECT, OPT_LIBRARY };
 
 #define COMMON_LONGOPTS \
 	{ "port", required_argument, NULL, 'p' }, \
@@ -1251,6 +1255,20 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 	msg_free(mrep);
 	if (rc < 0)
 		return cli_error(argv[0], CLI_EXIT_OUTPUT, "%s (the verified texture is in %s)", eb.msg, raw);
+	if (o->subject) {
+		/* the verified raw scan with its metadata, before any conversion */
+		struct library *lib = library_open(o->library, NULL, &eb);
+		int64_t row = 0;
+
+		rc = lib ? library_import_scan(lib, raw, meta_out, o->subject, NULL, &row, &eb) : -errno;
+		library_close(lib);
+		if (rc < 0 && rc != -EEXIST)
+			return cli_error(argv[0], CLI_EXIT_OUTPUT, "scan library: %s (the verified "
+					 "scan is in %s and %s)", eb.msg, raw, meta_out);
+		if (!o->quiet)
+			fprintf(stderr, "scan library: %s as scan %lld of subject %s\n",
+				rc == -EEXIST ? "already there" : "imported", (long long)row, o->subject);
+	}
 	if (strcmp(raw, out) != 0) {
 		rc = image_read_pnm(raw, &img, &eb);
 		if (rc == 0) {
@@ -1385,6 +1403,7 @@ void cli_device_usage(FILE *f)
 		"  scan --attach              follow the scan running at the station, or the\n"
 		"                             next one its operator starts, to its end\n"
 		"  download [ID|latest] [--out FILE] [--meta FILE] [--no-compress] [--keep-raw]\n"
+		"           [--subject ID [--library WHERE]]\n"
 		"                             download a scan (resumable: run it again after an\n"
 		"                             interruption), verify its SHA-256, write the texture\n"
 		"                             as PNG, TIFF, EXR, JPEG or PPM by FILE's extension\n"
@@ -1393,7 +1412,10 @@ void cli_device_usage(FILE *f)
 		"                             it is renamed into place; FILE.part is locked, so a\n"
 		"                             second download to FILE is refused (naming its\n"
 		"                             PID); outputs are checked first (exit 8). Chunks\n"
-		"                             follow the line's rate; says when it is slow\n"
+		"                             follow the line's rate; says when it is slow.\n"
+		"                             --subject ID imports the verified scan into the\n"
+		"                             scan library (scanfit library --help) as that\n"
+		"                             subject's; --library WHERE names the library\n"
 		"  abort                      abort the running scan\n"
 		"  reset                      clear a latched fault (after fixing its cause)\n"
 		"  calibrate [all|motor|camera|KIND] [--params JSON]\n"
@@ -1434,6 +1456,8 @@ int cli_device_main(int argc, char **argv)
 		{ "no-wait", no_argument, NULL, OPT_NO_WAIT },
 		{ "attach", no_argument, NULL, OPT_ATTACH },
 		{ "params", required_argument, NULL, OPT_PARAMS },
+		{ "subject", required_argument, NULL, OPT_SUBJECT },
+		{ "library", required_argument, NULL, OPT_LIBRARY },
 		{ 0 }
 	};
 	struct dev_opts o = { .connect_ms = DEFAULT_CONNECT_MS };
@@ -1500,6 +1524,8 @@ int cli_device_main(int argc, char **argv)
 		case OPT_NO_WAIT: no_wait = true; break;
 		case OPT_ATTACH: attach = true; break;
 		case OPT_PARAMS: params = optarg; break;
+		case OPT_SUBJECT: o.subject = optarg; break;
+		case OPT_LIBRARY: o.library = optarg; break;
 		case OPT_SECONDS:
 			seconds = (int)strtol(optarg, &end, 10);
 			if (*end || seconds < 0)

@@ -58,5 +58,16 @@ fi
 [ "$have" = "$want" ] && pass "SHA-256 of the resumed texture = station's texture_sha256 ($have, $(stat -c %s "$T/tex.ppm") bytes)" \
 	|| fail "SHA-256 $have != station's $want"
 [ ! -e "$T/tex.ppm.part" ] && pass "no .part file left" || fail ".part file left behind"
+
+# --subject: the verified scan goes into the scan library as that subject's
+"$B/scanfit" download "$id" --port "$PORT" --out "$T/lib.png" --subject P-7 \
+	--library "$T/lib.sqlite" > "$T/d3.out" 2> "$T/d3.err"; rc=$?
+lst=$("$B/scanfit" library list --library "$T/lib.sqlite" --json 2>&1)
+if [ $rc -eq 0 ] && grep -q "imported as scan" "$T/d3.err" && grep -q "\"P-7\"" <<<"$lst" &&
+   grep -q "$want" <<<"$lst"; then
+	pass "download --subject P-7: $(grep 'scan library' "$T/d3.err"); the library lists it with the station's SHA-256"
+else
+	fail "download --subject (exit $rc): $(tr '\n' ' ' < "$T/d3.err") / list: $(head -c 300 <<<"$lst")"
+fi
 emu_stop
 exit $FAILED
