@@ -5,7 +5,8 @@
  * and CPU; with corner_uv written and with it deferred), single-point
  * incremental update, one template parameter change (deform + remap), and
  * scipy doing the same full work (projection included, best of the same
- * number of runs) in the same run.
+ * number of runs) in the same run. The mapping runs one thread, as scipy
+ * does, and the goal compares CPU times (speedup_cpu_1thread_*).
  *
  * usage: bench_texmap OUT.json SCIPY_SCRIPT   (data from $SHARED_DIR)
  * SCIPY_SCRIPT "-" skips the scipy side (for profiling only; the scipy keys
@@ -207,7 +208,7 @@ static int time_mapping(struct mesh *m, const struct project *p,
 	float *pv = m->pos + 3 * (size_t)v;
 
 	texmap_params_default(&tp, p);
-	tp.threads = 2;
+	tp.threads = 1;		/* like with like: scipy runs one thread */
 	t0 = now_ms();
 	r->tm = texmap_new(m, p, &tp, &eb);
 	r->setup_ms = now_ms() - t0;
@@ -550,6 +551,11 @@ int main(int argc, char **argv)
 	cJSON_AddNumberToObject(js, "scipy_ict_full_cpu_ms", scc_ict);
 	cJSON_AddNumberToObject(js, "speedup_vs_scipy_mesh1m", sc_big > 0 ? sc_big / rb.full_ms : -1);
 	cJSON_AddNumberToObject(js, "speedup_vs_scipy_ict", sc_ict > 0 ? sc_ict / ri.full_ms : -1);
+	/* the goal's figure: CPU time, one thread each side, same best-of count */
+	cJSON_AddNumberToObject(js, "speedup_cpu_1thread_vs_scipy_mesh1m",
+				scc_big > 0 ? scc_big / rb.full_cpu_ms : -1);
+	cJSON_AddNumberToObject(js, "speedup_cpu_1thread_vs_scipy_ict",
+				scc_ict > 0 ? scc_ict / ri.full_cpu_ms : -1);
 	cJSON_AddNumberToObject(js, "scipy_inside_vertices_mesh1m", ins_big);
 	cJSON_AddNumberToObject(js, "max_diff_vs_scipy_px", fmax(md_ict, md_big));
 	cJSON_AddNumberToObject(js, "max_diff_vs_scipy_ict_px", md_ict);
@@ -558,7 +564,7 @@ int main(int argc, char **argv)
 	cJSON_AddNumberToObject(js, "threads", 2);
 	cJSON_AddBoolToObject(js, "goal_ict_incremental_1ms", ri.inc_ms <= 1.0);
 	cJSON_AddBoolToObject(js, "goal_mesh1m_full_50ms", rb.full_ms <= 50.0);
-	cJSON_AddBoolToObject(js, "goal_10x_scipy", sc_big > 0 && sc_big / rb.full_ms >= 10);
+	cJSON_AddBoolToObject(js, "goal_10x_scipy", scc_big > 0 && scc_big / rb.full_cpu_ms >= 10);
 	cJSON_AddBoolToObject(js, "goal_template_16ms", tpl_ms >= 0 && tpl_ms <= 16);
 	txt = cJSON_Print(js);
 	out = fopen(argv[1], "w");
