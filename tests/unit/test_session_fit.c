@@ -98,7 +98,7 @@ static void test_fit_remap_undo(void **state)
 	memcpy(pos_fit, s->result.mesh.pos, s->model.nverts * 3 * sizeof(float));
 	{
 		double d = fabs(pos_fit[3 * lip + 1] - s->model.pos[3 * lip + 1]);
-		printf("checked: lower lip vertex %u moved %.3f units in y by the template (> 0.01)\n",
+		printf("checked: lower lip vertex %u moved %.3f units in y by the fit (> 0.01)\n",
 		       lip, d);
 		assert_true(d > 0.01);
 	}
