@@ -958,13 +958,18 @@ static void case_kill9(void **state)
 	unsigned seed = (unsigned)getpid();
 
 	library_close(lib);
-	for (int i = 0; i < 60; i++) {
-		char name[32], id[32];
+	/* fresh scans for every round, so each kill can land inside an import
+	 * (SQLite imports 60 in a few milliseconds: a round that only met
+	 * scans already imported was never killed mid-run) */
+	for (int r = 0; r < KILL_ROUNDS; r++)
+		for (int i = 0; i < 60; i++) {
+			char name[32], id[32];
 
-		snprintf(name, sizeof(name), "w0-%d", i);
-		snprintf(id, sizeof(id), "K-%d", i);
-		make_scan(f->dir, name, id, "st-kill", 7000 + i, (unsigned)i, 0, hex);
-	}
+			snprintf(name, sizeof(name), "w%d-%d", r, i);
+			snprintf(id, sizeof(id), "K-%d-%d", r, i);
+			make_scan(f->dir, name, id, "st-kill", 7000 + 60 * r + i,
+				  (unsigned)(60 * r + i), 0, hex);
+		}
 	for (int round = 0; round < KILL_ROUNDS; round++) {
 		int fd[2], st;
 		pid_t p;
@@ -975,11 +980,11 @@ static void case_kill9(void **state)
 		assert_true(p >= 0);
 		if (p == 0) {
 			close(fd[0]);
-			importer(f, 0, 60, now_s() + 60, -1, fd[1]);
+			importer(f, round, 60, now_s() + 60, -1, fd[1]);
 		}
 		close(fd[1]);
 		assert_int_equal(read(fd[0], &r, 1), 1);	/* importing from now on */
-		usleep((useconds_t)(rand_r(&seed) % 150000));
+		usleep((useconds_t)(rand_r(&seed) % 30000));
 		kill(p, SIGKILL);
 		assert_int_equal(waitpid(p, &st, 0), p);
 		close(fd[0]);
