@@ -5,6 +5,8 @@
 # board/board.mk, host/host.mk, tests/tests.mk) that adds its objects,
 # programs, tests, fuzzers and benchmarks to the lists below.
 
+# ARCH=arm64: cross-build the station side into build/arm64 (board/arm64.mk)
+include board/arm64.mk
 BUILDDIR ?= build
 CC       ?= cc
 CXX      ?= c++
@@ -81,9 +83,13 @@ all:
 
 include common/common.mk
 include firmware/firmware.mk
+ifeq ($(ARCH),arm64)
+include tests/arm64.mk
+else
 include board/board.mk
 include host/host.mk
 include tests/tests.mk
+endif
 
 all: $(PROGRAMS) $(TEST_PROGS)
 
@@ -112,6 +118,19 @@ deps:
 		echo "make deps: installing$$missing"; \
 		apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing || exit 1; \
 	fi
+	@missing=$$(for p in $(DEPS_DEB_ARM64); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+		if [ "$$(id -u)" != 0 ]; then \
+			echo "make deps: missing arm64 cross packages:$$missing"; \
+			echo "make deps: run as root: dpkg --add-architecture arm64 && apt-get update && apt-get install --no-install-recommends -y$$missing"; exit 1; \
+		fi; \
+		echo "make deps: installing (arm64 cross)" $$missing; \
+		dpkg --print-foreign-architectures | grep -qx arm64 || dpkg --add-architecture arm64 || exit 1; \
+		apt-get update -q || exit 1; \
+		rm=$$(apt-get -s install --no-install-recommends $$missing | sed -n 's/^Remv \([^ ]*\).*/\1/p'); \
+		if [ -n "$$rm" ]; then echo "make deps: installing" $$missing "would remove" $$rm "- not done"; exit 1; fi; \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $$missing || exit 1; \
+	fi
 	@if [ ! -d $(BUILDDIR)/npm/node_modules/gltf-validator ]; then \
 		if command -v npm >/dev/null; then \
 			mkdir -p $(BUILDDIR)/npm && npm install --silent --no-audit --no-fund --prefix $(BUILDDIR)/npm $(DEPS_NPM) || exit 1; \
@@ -124,14 +143,16 @@ test: deps
 	@rm -f $(BUILDDIR)/test-results.txt
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/san SAN=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal
+	$(Q)$(MAKE) --no-print-directory -j$(JOBS) ARCH=arm64 BUILDDIR=$(BUILDDIR)/arm64 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/fuzzbuild FUZZ=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-fuzz
 	@tests/summary.sh $(BUILDDIR)/test-results.txt
 
 RESULTS ?= $(abspath $(BUILDDIR))/test-results.txt
+TEST_LABEL ?= $(if $(filter 1,$(SAN)),asan+ubsan,normal)
 test-normal: $(PROGRAMS) $(TEST_PROGS)
 	@mkdir -p $(BUILDDIR)
-	@BUILDDIR=$(abspath $(BUILDDIR)) SHARED_DIR=$(SHARED_DIR) SAN=$(SAN) \
-		tests/run-tests.sh --label "$(if $(filter 1,$(SAN)),asan+ubsan,normal)" --results $(RESULTS) \
+	@BUILDDIR=$(abspath $(BUILDDIR)) SHARED_DIR=$(SHARED_DIR) SAN=$(SAN) TEST_RUNNER="$(TEST_RUNNER)" \
+		tests/run-tests.sh --label "$(TEST_LABEL)" --results $(RESULTS) \
 		-- $(TEST_PROGS) $(TEST_SCRIPTS)
 
 test-fuzz: fuzzers

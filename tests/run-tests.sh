@@ -7,8 +7,12 @@
 # exits non-zero without reporting a failure (a crash, a sanitizer report)
 # counts as one failure, and so does one that reports no test at all.
 #
+# TEST_RUNNER, when set, is the command that runs each program (qemu-aarch64
+# for the arm64 build).
+#
 # usage: run-tests.sh --label NAME --results FILE [--timeout S] -- PROG...
 set -u
+runner=${TEST_RUNNER:-}
 label=tests results=/dev/null tmo=${TEST_TIMEOUT:-900}
 while [ $# -gt 0 ]; do
 	case $1 in
@@ -35,7 +39,8 @@ for prog in "$@"; do
 		cat "$log"
 		p=$(grep -c '^PASS:' "$log"); f=$(grep -c '^FAIL:' "$log"); s=$(grep -c '^SKIP:' "$log")
 	else
-		timeout -k 10 "$tmo" "$prog" > "$log" 2>&1; rc=$?
+		# shellcheck disable=SC2086 # the runner is a command with its words
+		timeout -k 10 "$tmo" $runner "$prog" > "$log" 2>&1; rc=$?
 		cat "$log"
 		p=$(sed -n 's/^\[  PASSED  \] \([0-9]*\) test(s)\..*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')
 		f=$(sed -n 's/^\[  FAILED  \] \([0-9]*\) test(s), listed below.*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')
