@@ -87,7 +87,7 @@ struct stitch_stats {
 	double max_gap_deg;		/* widest angular gap between used samples */
 	double covered_deg;		/* angular travel the used samples span */
 	double deg_per_slit_column;	/* from the optics (see above) */
-	const char *kernel;		/* resampling kernel used: "ssse3", "portable" */
+	const char *kernel;		/* resampling kernel used: "ssse3", "neon", "portable" */
 	double simd_share;		/* share of output bytes the SIMD kernel made */
 };
 

@@ -1,6 +1,7 @@
 /* stitch_blend.c - the stitcher's row resampling kernels: a portable SWAR
- * loop, and on x86 an SSSE3 one that gathers with byte shuffles from
- * 16-byte windows and blends with multiply-adds, 16 output bytes a step. */
+ * loop, and a SIMD one that gathers with byte shuffles from 16-byte windows
+ * and blends with multiply-adds, 16 output bytes a step: SSSE3 on x86 (when
+ * the CPU has it), NEON on arm64 (always there). */
 #include "firmware/stitch_blend.h"
 
 #include <errno.h>
@@ -10,6 +11,14 @@
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define STITCH_HAVE_X86 1
+#define STITCH_SIMD_NAME "ssse3"
+#elif defined(__aarch64__)
+#include <arm_neon.h>
+#define STITCH_HAVE_NEON 1
+#define STITCH_SIMD_NAME "neon"
+#endif
+#if defined(STITCH_HAVE_X86) || defined(STITCH_HAVE_NEON)
+#define STITCH_HAVE_SIMD 1
 #endif
 
 /* One 16-byte group of output bytes for the SIMD kernel: two halves of 8
@@ -75,11 +84,14 @@ static int stitch_half(const struct stitch_plan *p, uint32_t k0, int32_t *base,
 	return 1;
 }
 
-static int stitch_cpu_ssse3(void)
+/* Whether this CPU runs the SIMD kernel (AArch64 always has NEON). */
+static int stitch_cpu_simd(void)
 {
-#ifdef STITCH_HAVE_X86
+#if defined(STITCH_HAVE_X86)
 	__builtin_cpu_init();
 	return __builtin_cpu_supports("ssse3");
+#elif defined(STITCH_HAVE_NEON)
+	return 1;
 #else
 	return 0;
 #endif
@@ -101,7 +113,7 @@ struct stitch_plan *stitch_plan_new(const struct stitch_tap *taps, uint32_t cols
 	if (!p->taps)
 		goto err;
 	memcpy(p->taps, taps, (size_t)cols * sizeof(*taps));
-	if (portable || !stitch_cpu_ssse3())
+	if (portable || !stitch_cpu_simd())
 		return p;
 	p->ngroups = (uint32_t)((size_t)cols * 3 / 16);
 	p->groups = calloc(p->ngroups ? p->ngroups : 1, sizeof(*p->groups));
@@ -135,7 +147,11 @@ void stitch_plan_free(struct stitch_plan *p)
 
 const char *stitch_plan_kernel(const struct stitch_plan *p)
 {
-	return p->groups ? "ssse3" : "portable";
+#ifdef STITCH_HAVE_SIMD
+	if (p->groups)
+		return STITCH_SIMD_NAME;
+#endif
+	return "portable";
 }
 
 double stitch_plan_simd_share(const struct stitch_plan *p)
@@ -182,10 +198,13 @@ static void stitch_row_portable(const struct stitch_plan *p, const uint8_t *src,
 	stitch_bytes(p, src, dst, 3 * c, 3 * c + 3);
 }
 
-#ifdef STITCH_HAVE_X86
+#ifdef STITCH_HAVE_SIMD
 /* SIMD rows are done STITCH_ROW_BLOCK at a time so that each group's
  * shuffles and weights are loaded once per block, not once per row. */
 #define STITCH_ROW_BLOCK 2
+#endif
+
+#ifdef STITCH_HAVE_X86
 
 __attribute__((target("ssse3")))
 static void stitch_rows_ssse3(const struct stitch_plan *p, const uint8_t *src, size_t sstride,
@@ -223,16 +242,62 @@ static void stitch_rows_ssse3(const struct stitch_plan *p, const uint8_t *src, s
 }
 #endif
 
+#ifdef STITCH_HAVE_NEON
+/* The same plan as the SSSE3 kernel: TBL gathers the (a, b) pairs, widening
+ * multiplies and a pairwise add make a * (ONE - w) + b * w (at most
+ * 255 * 128, so 16 bits hold it as they do for pmaddubsw), and the rounding
+ * shift adds ONE / 2 before shifting by BITS. */
+static void stitch_rows_neon(const struct stitch_plan *p, const uint8_t *src, size_t sstride,
+			     uint8_t *dst, size_t dstride, uint32_t nrows)
+{
+	const struct stitch_group *gr = p->groups;
+
+	for (uint32_t g = 0; g < p->ngroups; g++, gr++) {
+		if (gr->base[0] < 0) {
+			for (uint32_t r = 0; r < nrows; r++)
+				stitch_bytes(p, src + r * sstride, dst + r * dstride, g * 16, g * 16 + 16);
+			continue;
+		}
+		const uint8x16_t m0 = vld1q_u8(gr->shuf[0]);
+		const uint8x16_t m1 = vld1q_u8(gr->shuf[1]);
+		const uint8x16_t w0 = vld1q_u8((const uint8_t *)gr->wgt[0]);
+		const uint8x16_t w1 = vld1q_u8((const uint8_t *)gr->wgt[1]);
+		const uint8_t *s = src;
+		uint8_t *d = dst + g * 16;
+
+		for (uint32_t r = 0; r < nrows; r++, s += sstride, d += dstride) {
+			uint8x16_t g0 = vqtbl1q_u8(vld1q_u8(s + gr->base[0]), m0);
+			uint8x16_t g1 = vqtbl1q_u8(vld1q_u8(s + gr->base[1]), m1);
+			uint16x8_t r0 = vpaddq_u16(vmull_u8(vget_low_u8(g0), vget_low_u8(w0)),
+						   vmull_high_u8(g0, w0));
+			uint16x8_t r1 = vpaddq_u16(vmull_u8(vget_low_u8(g1), vget_low_u8(w1)),
+						   vmull_high_u8(g1, w1));
+
+			r0 = vrshrq_n_u16(r0, STITCH_WEIGHT_BITS);
+			r1 = vrshrq_n_u16(r1, STITCH_WEIGHT_BITS);
+			vst1q_u8(d, vqmovn_high_u16(vqmovn_u16(r0), r1));
+		}
+	}
+	for (uint32_t r = 0; r < nrows; r++)
+		stitch_bytes(p, src + r * sstride, dst + r * dstride, p->ngroups * 16, p->cols * 3);
+}
+#endif
+
 void stitch_plan_run(const struct stitch_plan *p, const uint8_t *src, size_t src_stride,
 		     uint8_t *dst, uint32_t rows)
 {
 	size_t dstride = (size_t)p->cols * 3;
 
-#ifdef STITCH_HAVE_X86
+#ifdef STITCH_HAVE_SIMD
 	if (p->groups) {
 		for (uint32_t r = 0; r < rows; r += STITCH_ROW_BLOCK)
+#ifdef STITCH_HAVE_X86
 			stitch_rows_ssse3(p, src + r * src_stride, src_stride, dst + r * dstride, dstride,
 					  rows - r < STITCH_ROW_BLOCK ? rows - r : STITCH_ROW_BLOCK);
+#else
+			stitch_rows_neon(p, src + r * src_stride, src_stride, dst + r * dstride, dstride,
+					 rows - r < STITCH_ROW_BLOCK ? rows - r : STITCH_ROW_BLOCK);
+#endif
 		return;
 	}
 #endif

@@ -1,6 +1,7 @@
 /* stitch_blend.h - the stitcher's inner loop: resampling stored slit rows
  * into texture rows through per-column taps, precomputed once per scan into
- * a plan (portable C, and SSSE3 shuffles on x86 when the CPU has them).
+ * a plan (portable C; SSSE3 shuffles on x86 when the CPU has them, NEON on
+ * arm64).
  * Internal to stitch.c; not thread-aware (a plan is read-only once built). */
 #ifndef FIRMWARE_STITCH_BLEND_H
 #define FIRMWARE_STITCH_BLEND_H
@@ -36,7 +37,8 @@ void stitch_plan_free(struct stitch_plan *p);	/* accepts NULL */
  * rows packed). */
 void stitch_plan_run(const struct stitch_plan *p, const uint8_t *src, size_t src_stride,
 		     uint8_t *dst, uint32_t rows);
-/* "ssse3" or "portable"; and the share of output bytes done by the SIMD path. */
+/* The kernel the plan runs: "ssse3" (x86), "neon" (arm64) or "portable"; and
+ * the share of output bytes done by the SIMD path. */
 const char *stitch_plan_kernel(const struct stitch_plan *p);
 double stitch_plan_simd_share(const struct stitch_plan *p);
 

@@ -342,9 +342,20 @@ static void test_line_sensor_and_wide_slit(void **state)
 	image_free(&r.img);
 }
 
+/* The SIMD kernel this build must select; without one the comparison below
+ * would set the portable loop against itself. */
+#if defined(__x86_64__) || defined(__i386__)
+#define SIMD_KERNEL "ssse3"
+#elif defined(__aarch64__)
+#define SIMD_KERNEL "neon"
+#else
+#error "test_stitch: no SIMD stitch kernel known for this CPU; name the one it selects"
+#endif
+
 /* The SIMD and portable kernels give the same bytes, where the SIMD path
  * applies (about one sample per column) and where it falls back (4 samples
- * per column). */
+ * per column). The SIMD run must really have used the SIMD kernel, and with
+ * one sample per column for most of the bytes. */
 static void test_kernels_agree(void **state)
 {
 	struct sim s = base;
@@ -360,6 +371,9 @@ static void test_kernels_agree(void **state)
 		assert_int_equal(simd.rc, 0);
 		assert_int_equal(port.rc, 0);
 		assert_string_equal(port.stats.kernel, "portable");
+		assert_string_equal(simd.stats.kernel, SIMD_KERNEL);
+		if (k == 0)
+			assert_true(simd.stats.simd_share >= 0.9);
 		assert_int_equal(simd.img.width, port.img.width);
 		assert_memory_equal(simd.img.pixels, port.img.pixels,
 				    (size_t)simd.img.width * simd.img.height * 3);
