@@ -1,5 +1,8 @@
 /* bench_stitch.c - stitcher throughput (output MiB/s) for a 4096 x 8192 RGB
- * scan from recorded slits and timeline, beside memcpy of the same bytes. */
+ * scan from recorded slits and timeline, beside memcpy of the same bytes.
+ * BENCH_EMULATOR=NAME says the program runs under an emulator (the arm64
+ * build under qemu-aarch64): fewer repeats, and the JSON marks its figures
+ * as emulated, information only. */
 #include <errno.h>
 #include <math.h>
 #include <stdint.h>
@@ -13,6 +16,14 @@
 #define ROWS      4096
 #define COLUMNS   8192
 #define REPEATS   9
+#define REPEATS_EMULATED 2
+#if defined(__x86_64__)
+#define BENCH_ARCH "x86_64"
+#elif defined(__aarch64__)
+#define BENCH_ARCH "aarch64"
+#else
+#define BENCH_ARCH "other"
+#endif
 #define SPR       25600		/* steps per arm revolution */
 #define SPEED_DPS 30.0
 #define RIPPLE    0.05
@@ -58,6 +69,8 @@ int main(int argc, char **argv)
 	size_t bytes = (size_t)ROWS * COLUMNS * 3;
 	double mib = bytes / 1048576.0, t0, best_stitch = 1e9, best_memcpy = 1e9, best_portable = 1e9, cold, add_s;
 	unsigned sum = 0;
+	const char *emulator = getenv("BENCH_EMULATOR");
+	int repeats = emulator && *emulator ? REPEATS_EMULATED : REPEATS;
 	FILE *f;
 	int rc;
 
@@ -102,7 +115,7 @@ int main(int argc, char **argv)
 	}
 	memset(dst, 1, bytes);
 	memset(src, 2, bytes);
-	for (int r = 0; r < REPEATS; r++) {
+	for (int r = 0; r < repeats; r++) {
 		t0 = now_s();
 		stitch_finish(st, tl, &img, NULL, &stats, &eb);
 		t0 = now_s() - t0;
@@ -153,16 +166,22 @@ int main(int argc, char **argv)
 		"  \"rows\": %d,\n  \"columns\": %d,\n  \"slits\": %u,\n  \"slit_width\": %u,\n"
 		"  \"frames_dropped\": %u,\n  \"timeline_points\": %zu,\n  \"repeats\": %d,\n"
 		"  \"kernel\": \"%s\",\n  \"simd_share\": %.3f,\n  \"portable_mib_s\": %.1f,\n"
-		"  \"with_add_mib_s\": %.1f,\n  \"with_add_ratio\": %.3f\n}\n",
+		"  \"with_add_mib_s\": %.1f,\n  \"with_add_ratio\": %.3f,\n"
+		"  \"arch\": \"%s\",\n  \"emulated\": %s%s%s,\n  \"information_only\": %s\n}\n",
 		mib / best_stitch, mib / best_memcpy, best_memcpy / best_stitch, mib / cold,
 		(double)stats.frames_captured * ROWS * slit_width * 3 / 1048576.0 / add_s,
 		ROWS, COLUMNS, stats.frames_captured, slit_width, stats.frames_dropped,
-		timeline_count(tl), REPEATS, stats.kernel, stats.simd_share, mib / best_portable,
-		mib / (add_s + best_stitch), best_memcpy / (add_s + best_stitch));
+		timeline_count(tl), repeats, stats.kernel, stats.simd_share, mib / best_portable,
+		mib / (add_s + best_stitch), best_memcpy / (add_s + best_stitch), BENCH_ARCH,
+		emulator && *emulator ? "\"" : "", emulator && *emulator ? emulator : "null",
+		emulator && *emulator ? "\"" : "", emulator && *emulator ? "true" : "false");
 	fclose(f);
-	printf("bench-stitch: %dx%d RGB from %u slits: stitch %.0f MiB/s (%s, %.1f%% SIMD; cold %.0f; "
+	printf("bench-stitch%s%s%s: %dx%d RGB from %u slits: stitch %.0f MiB/s (%s, %.1f%% SIMD; cold %.0f; "
 	       "portable %.0f), memcpy %.0f MiB/s, ratio %.2f (goal >= 0.3); adding slits %.0f MiB/s; "
-	       "adding + stitching %.0f MiB/s, ratio %.2f [%u]\n", ROWS, COLUMNS, stats.frames_captured, mib / best_stitch, stats.kernel,
+	       "adding + stitching %.0f MiB/s, ratio %.2f [%u]\n",
+	       emulator && *emulator ? " (" BENCH_ARCH " under " : "",
+	       emulator && *emulator ? emulator : "", emulator && *emulator ? ", information only)" : "",
+	       ROWS, COLUMNS, stats.frames_captured, mib / best_stitch, stats.kernel,
 	       100 * stats.simd_share, mib / cold, mib / best_portable, mib / best_memcpy,
 	       best_memcpy / best_stitch,
 	       (double)stats.frames_captured * ROWS * slit_width * 3 / 1048576.0 / add_s,
