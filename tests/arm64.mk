@@ -11,6 +11,8 @@
 ARM64_UNIT_TESTS := config config_paths logring motor pinmap profile stall state stitch \
 	store timeline frame log msg sha256 scanmeta scanmeta_calib transfer link
 ARM64_ITESTS     := link
+# shell tests that run only scanstationd (through $$TEST_RUNNER)
+ARM64_SCRIPTS    := tests/integration/scanstationd_cli.sh
 ARM64_HELPER_OBJS := $(call obj,tests/support/tmpfile.c tests/support/pty_relay.c)
 ARM64_LDLIBS     := $(FW_LIBS) $(COMMON_LIBS) $(call pkg_libs,cmocka) $(LDLIBS)
 
@@ -26,5 +28,6 @@ $(BUILDDIR)/tests/itest_%: $(OBJDIR)/tests/integration/itest_%.o $(ARM64_HELPER_
 
 TEST_PROGS += $(patsubst %,$(BUILDDIR)/tests/test_%,$(ARM64_UNIT_TESTS)) \
 	$(patsubst %,$(BUILDDIR)/tests/itest_%,$(ARM64_ITESTS))
+TEST_SCRIPTS += $(ARM64_SCRIPTS)
 
 include tests/bench/stitch.mk

@@ -5,6 +5,7 @@
 set -u
 B=${BUILDDIR:-build}
 D=$B/scanstationd
+R=${TEST_RUNNER:-}	# how to run it: qemu-aarch64 for the arm64 build
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 
@@ -12,27 +13,27 @@ pass() { echo "PASS: $*"; }
 fail() { echo "FAIL: $*"; }
 if [ ! -x "$D" ]; then echo "SKIP: $D not built"; exit 0; fi
 
-out=$("$D" --help); rc=$?
+out=$($R "$D" --help); rc=$?
 if [ $rc -eq 0 ] && grep -q -- '--config FILE' <<<"$out" && grep -q -- '--log-level' <<<"$out" \
 	&& grep -q 'Exit status' <<<"$out"; then
 	pass "--help exits 0 and documents options and exit status ($(wc -l <<<"$out") lines)"
 else fail "--help (rc $rc)"; fi
 
-out=$("$D" --version); rc=$?
+out=$($R "$D" --version); rc=$?
 [ $rc -eq 0 ] && grep -Eq '^scanstationd [0-9]+\.[0-9]+\.[0-9]+$' <<<"$out" \
 	&& pass "--version: '$out'" || fail "--version (rc $rc): '$out'"
 
-"$D" --frobnicate >/dev/null 2>"$T/err"; rc=$?
+$R "$D" --frobnicate >/dev/null 2>"$T/err"; rc=$?
 [ $rc -eq 2 ] && grep -q "unrecognized option" "$T/err" && pass "unknown option -> exit 2" \
 	|| fail "unknown option -> rc $rc"
 
-"$D" --log-level loud >/dev/null 2>"$T/err"; rc=$?
+$R "$D" --log-level loud >/dev/null 2>"$T/err"; rc=$?
 [ $rc -eq 2 ] && grep -q "use error, warn, info or debug" "$T/err" \
 	&& pass "bad --log-level -> exit 2" || fail "bad --log-level -> rc $rc"
 
 check_start() {	# name, expected message regex, config text
 	printf '%s\n' "$3" > "$T/station.conf"
-	timeout 10 "$D" --config "$T/station.conf" --link /dev/null >/dev/null 2>"$T/err"; rc=$?
+	timeout 10 $R "$D" --config "$T/station.conf" --link /dev/null >/dev/null 2>"$T/err"; rc=$?
 	if [ $rc -eq 1 ] && grep -Eq "$2" "$T/err"; then
 		pass "$1 -> exit 1: $(grep -E "$2" "$T/err" | head -1)"
 	else
