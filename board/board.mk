@@ -8,7 +8,7 @@ EMU_SRCS := $(filter-out board/emu/main.c,$(wildcard board/emu/*.c))
 EMU_CFLAGS := $(call pkg_cflags,$(EMU_PKGS))
 EMU_LIBS := $(call pkg_libs,$(EMU_PKGS))
 # The default subject is the host's generated head once that generator exists.
-ifneq ($(wildcard host/headgen.c),)
+ifneq ($(wildcard host/head/headgen.c),)
 EMU_CFLAGS += -DEMU_HAVE_HEADGEN
 endif
 LIBEMU   := $(BUILDDIR)/libemu.a

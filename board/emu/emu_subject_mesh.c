@@ -8,10 +8,10 @@
 #include <string.h>
 
 #include "board/emu/emu_scene_priv.h"
-#include "host/mesh.h"
-#include "host/mesh_io.h"
+#include "host/mesh/mesh.h"
+#include "host/mesh/mesh_io.h"
 #ifdef EMU_HAVE_HEADGEN
-#include "host/headgen.h"
+#include "host/head/headgen.h"
 #endif
 
 #define BVH_LEAF 4
@@ -416,7 +416,7 @@ struct emu_subject *emu_subject_head_new(const char *portrait_path, double centr
 #else
 	(void)portrait_path;
 	(void)centre_z_mm;
-	errbuf_set(eb, -ENOSYS, "emu subject: the generated head (host/headgen.c) is not built in; "
+	errbuf_set(eb, -ENOSYS, "emu subject: the generated head (host/head/headgen.c) is not built in; "
 		   "use --subject MESH --subject-texture IMAGE or --target");
 	errno = ENOSYS;
 	return NULL;

@@ -17,7 +17,7 @@
 #include "common/log.h"
 #include "common/transfer.h"
 #include "common/transport.h"
-#include "host/usb_transport.h"
+#include "host/station/usb_transport.h"
 #include "tests/support/pty_relay.h"
 #include "tests/support/usb_emu.h"
 

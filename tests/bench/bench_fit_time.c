@@ -14,7 +14,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "host/session.h"
+#include "host/session/session.h"
 
 #define REPEAT 5
 

@@ -14,7 +14,7 @@
 #include <unistd.h>
 
 #include "common/sha256.h"
-#include "host/library.h"
+#include "host/library/library.h"
 
 #define PG_SCRIPT  "tests/support/pg_cluster.sh"
 #define SUBJECTS   1000

@@ -20,14 +20,14 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "host/annot.h"
-#include "host/annot_derive.h"
-#include "host/deform.h"
-#include "host/mesh.h"
-#include "host/mesh_io.h"
-#include "host/project.h"
-#include "host/template.h"
-#include "host/texmap.h"
+#include "host/head/annot.h"
+#include "host/head/annot_derive.h"
+#include "host/fit/deform.h"
+#include "host/mesh/mesh.h"
+#include "host/mesh/mesh_io.h"
+#include "host/geom/project.h"
+#include "host/fit/template.h"
+#include "host/fit/texmap.h"
 
 #define BENCH_MESH1M_VERTS 1000000u
 #define BENCH_RUNS 7	/* full updates timed per mesh, on either side: best of */

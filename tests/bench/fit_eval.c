@@ -13,10 +13,10 @@
 #include <cjson/cJSON.h>
 
 #include "common/scanmeta.h"
-#include "host/annot.h"
-#include "host/headgen.h"
-#include "host/mesh.h"
-#include "host/mesh_io.h"
+#include "host/head/annot.h"
+#include "host/head/headgen.h"
+#include "host/mesh/mesh.h"
+#include "host/mesh/mesh_io.h"
 
 #define NL ANNOT_LANDMARKS
 

@@ -13,7 +13,7 @@
 #include <cjson/cJSON.h>
 
 #include "common/sha256.h"
-#include "host/mesh_io.h"
+#include "host/mesh/mesh_io.h"
 #include "tests/support/emu_run.h"
 #include "tests/support/fit_truth.h"
 

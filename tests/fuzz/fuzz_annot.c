@@ -3,8 +3,8 @@
 #include <stdint.h>
 #include <string.h>
 
-#include "host/annot.h"
-#include "host/mesh.h"
+#include "host/head/annot.h"
+#include "host/mesh/mesh.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

@@ -14,9 +14,9 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "host/mesh_io.h"
-#include "host/mesh_ipc.h"
-#include "host/ply_header.h"
+#include "host/mesh/mesh_io.h"
+#include "host/mesh/mesh_ipc.h"
+#include "host/mesh/ply_header.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

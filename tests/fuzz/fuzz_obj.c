@@ -3,7 +3,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#include "host/mesh_io.h"
+#include "host/mesh/mesh_io.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

@@ -21,7 +21,7 @@
 #include "common/transfer.h"
 #include "common/transport.h"
 #include "firmware/transport_ffs.h"
-#include "host/usb_transport.h"
+#include "host/station/usb_transport.h"
 #include "tests/support/ffs_emu.h"
 #include "tests/support/pty_relay.h"
 #include "tests/support/usb_emu.h"

@@ -16,8 +16,8 @@
 #include "common/sha256.h"
 #include "common/transport.h"
 #include "common/version.h"
-#include "host/usb_discover.h"
-#include "host/usb_transport.h"
+#include "host/station/usb_discover.h"
+#include "host/station/usb_transport.h"
 #include "tests/support/usb_emu.h"
 
 #define RAW_BYTES (3u * 1024 * 1024)

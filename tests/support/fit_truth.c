@@ -16,8 +16,8 @@
 #include <zlib.h>
 
 #include "common/version.h"
-#include "host/headgen.h"
-#include "host/mesh_io.h"
+#include "host/head/headgen.h"
+#include "host/mesh/mesh_io.h"
 
 #define HEADGEN_SPREAD	0.12	/* proportions within +-12 % of the default */
 #define VISIBLE_TOL_MM	1.0	/* a hit this much nearer than the point hides it */

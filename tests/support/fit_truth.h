@@ -14,8 +14,8 @@
 #include "common/errbuf.h"
 #include "common/image.h"
 #include "common/scanmeta.h"
-#include "host/annot.h"
-#include "host/mesh.h"
+#include "host/head/annot.h"
+#include "host/mesh/mesh.h"
 
 #define FIT_TRUTH_ICT_MODES	10	/* identity000..identity009 */
 #define FIT_TRUTH_TEX_SIZE	2048	/* subject texture, square */

@@ -10,8 +10,8 @@
 
 #include <cjson/cJSON.h>
 
-#include "host/annot_derive.h"
-#include "host/mesh_io.h"
+#include "host/head/annot_derive.h"
+#include "host/mesh/mesh_io.h"
 
 int ict_path(const char *file, char *out, size_t outsz)
 {

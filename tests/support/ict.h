@@ -5,8 +5,8 @@
 #include <stddef.h>
 
 #include "common/errbuf.h"
-#include "host/annot.h"
-#include "host/mesh.h"
+#include "host/head/annot.h"
+#include "host/mesh/mesh.h"
 
 #define ICT_NVERTS 26719u
 

@@ -5,7 +5,7 @@
 #include <stdint.h>
 
 #include "common/image.h"
-#include "host/mesh.h"
+#include "host/mesh/mesh.h"
 
 /* Renders m seen from azimuth yaw_deg (0 = from +Z, 90 = from +X) and
  * elevation pitch_deg into a new w x h RGB image (caller frees with

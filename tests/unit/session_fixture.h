@@ -6,7 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "host/session.h"
+#include "host/session/session.h"
 
 #define FIX_N 11		/* grid of FIX_N x FIX_N vertices */
 #define FIX_TEX_W 200

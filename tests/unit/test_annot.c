@@ -11,9 +11,9 @@
 #include <unistd.h>
 #include <cmocka.h>
 
-#include "host/annot.h"
-#include "host/annot_derive.h"
-#include "host/mesh_io.h"
+#include "host/head/annot.h"
+#include "host/head/annot_derive.h"
+#include "host/mesh/mesh_io.h"
 #include "tests/support/ict.h"
 
 static void fill(struct annotations *a)

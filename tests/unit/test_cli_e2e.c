@@ -16,10 +16,10 @@
 
 #include "common/image.h"
 #include "common/scanmeta.h"
-#include "host/annot.h"
-#include "host/headgen.h"
-#include "host/mesh_io.h"
-#include "host/project.h"
+#include "host/head/annot.h"
+#include "host/head/headgen.h"
+#include "host/mesh/mesh_io.h"
+#include "host/geom/project.h"
 
 #define TEX_W 1024
 #define TEX_H 512

@@ -13,13 +13,13 @@
 #include <math.h>
 #include <cmocka.h>
 
-#include "host/annot.h"
-#include "host/annot_derive.h"
-#include "host/mesh_io.h"
+#include "host/head/annot.h"
+#include "host/head/annot_derive.h"
+#include "host/mesh/mesh_io.h"
 #include <cjson/cJSON.h>
-#include "host/deform.h"
-#include "host/mesh.h"
-#include "host/template.h"
+#include "host/fit/deform.h"
+#include "host/mesh/mesh.h"
+#include "host/fit/template.h"
 
 #define G 97		/* grid points per side */
 #define STEP 1.25	/* mm: the grid spans -60 .. 60 */
@@ -355,7 +355,7 @@ static void test_ict_mouth_sweep(void **state)
 	assert_int_equal(n, 0);
 	/* the inner lines (middle curves) lie on the fold into the mouth
 	 * cavity: their flips are measured and reported, not bounded (see
-	 * host/deform.h); the outer curves and L must not flip */
+	 * host/fit/deform.h); the outer curves and L must not flip */
 	for (uint32_t c = 0; c < x.tp.ncurves; c++)
 		for (int which = 0; which < 3; which++)
 			for (int sg = -1; sg <= 1; sg += 2) {

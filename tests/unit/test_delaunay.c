@@ -14,8 +14,8 @@
 
 #include <libqhull_r/qhull_ra.h>
 
-#include "host/delaunay.h"
-#include "host/predicates.h"
+#include "host/geom/delaunay.h"
+#include "host/geom/predicates.h"
 
 /* qhull's Delaunay triangles (sorted vertex triples as 64-bit keys). */
 static uint32_t qhull_tris(const double *xy, uint32_t n, uint64_t **keys)

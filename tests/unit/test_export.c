@@ -13,9 +13,9 @@
 #include <cmocka.h>
 
 #include "common/image.h"
-#include "host/export.h"
-#include "host/headgen.h"
-#include "host/mesh_io.h"
+#include "host/render/export.h"
+#include "host/head/headgen.h"
+#include "host/mesh/mesh_io.h"
 #include "tests/support/ict.h"
 
 struct fx {

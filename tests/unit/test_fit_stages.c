@@ -3,7 +3,7 @@
  * The marks' pixels are computed here from the station geometry of
  * common/scanmeta.h written out independently (a camera at radius R and
  * height H turned to the point's angle; a row's height is where the ray
- * meets the axis), not with host/project.c.
+ * meets the axis), not with host/geom/project.c.
  */
 #include <errno.h>
 #include <math.h>
@@ -16,11 +16,11 @@
 
 #include <cmocka.h>
 
-#include "host/fit_place.h"
-#include "host/freeform.h"
-#include "host/headgen.h"
-#include "host/project.h"
-#include "host/session.h"
+#include "host/fit/fit_place.h"
+#include "host/fit/freeform.h"
+#include "host/head/headgen.h"
+#include "host/geom/project.h"
+#include "host/session/session.h"
 #include "session_fixture.h"
 
 #define TW 1024

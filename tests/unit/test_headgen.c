@@ -11,7 +11,7 @@
 #include <sys/stat.h>
 #include <cmocka.h>
 
-#include "host/headgen.h"
+#include "host/head/headgen.h"
 #include "tests/support/raster.h"
 
 struct head {

@@ -10,7 +10,7 @@
 
 #include <cmocka.h>
 
-#include "host/landmarks.h"
+#include "host/landmarks/landmarks.h"
 
 #define GRACE "/usr/share/matplotlib/mpl-data/sample_data/grace_hopper.jpg"
 

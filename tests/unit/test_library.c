@@ -21,9 +21,9 @@
 
 #include "common/scanmeta.h"
 #include "common/sha256.h"
-#include "host/library.h"
-#include "host/library_db.h"
-#include "host/library_store.h"
+#include "host/library/library.h"
+#include "host/library/library_db.h"
+#include "host/library/library_store.h"
 
 #define PG_SCRIPT "tests/support/pg_cluster.sh"
 #define MARKER    "ERASEMARKER7731"	/* a string only the erased subject's rows hold */

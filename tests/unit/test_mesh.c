@@ -10,7 +10,7 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "host/mesh.h"
+#include "host/mesh/mesh.h"
 
 /* A unit tetrahedron, counter-clockwise from outside. */
 static void make_tet(struct mesh *m)

@@ -16,9 +16,9 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
-#include "host/export.h"
-#include "host/headgen.h"
-#include "host/mesh_io.h"
+#include "host/render/export.h"
+#include "host/head/headgen.h"
+#include "host/mesh/mesh_io.h"
 #include "tests/support/ict.h"
 
 static void test_ict_obj(void **state)

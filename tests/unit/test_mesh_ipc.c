@@ -10,7 +10,7 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "host/mesh_ipc.h"
+#include "host/mesh/mesh_ipc.h"
 
 static void make_quad(struct mesh *m)
 {

@@ -10,7 +10,7 @@
 #include <unistd.h>
 #include <cmocka.h>
 
-#include "host/mesh_io.h"
+#include "host/mesh/mesh_io.h"
 
 static const char good[] =
 	"4\n"

@@ -9,7 +9,7 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "host/ply_header.h"
+#include "host/mesh/ply_header.h"
 
 #define HDR(nv, nf)                                                                  \
 	"ply\nformat ascii 1.0\nelement vertex " nv "\nproperty float x\nproperty float y\n" \

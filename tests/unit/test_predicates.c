@@ -9,7 +9,7 @@
 #include <math.h>
 #include <cmocka.h>
 
-#include "host/predicates.h"
+#include "host/geom/predicates.h"
 
 typedef __int128 i128;
 

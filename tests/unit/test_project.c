@@ -11,7 +11,7 @@
 #include <math.h>
 #include <cmocka.h>
 
-#include "host/project.h"
+#include "host/geom/project.h"
 
 static void meta360(struct scan_meta *m)
 {

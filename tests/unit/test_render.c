@@ -9,7 +9,7 @@
 
 #include <cmocka.h>
 
-#include "host/render.h"
+#include "host/render/render.h"
 
 #define W 200
 #define H 240

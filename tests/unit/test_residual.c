@@ -12,9 +12,9 @@
 #include <math.h>
 #include <cmocka.h>
 
-#include "host/mesh.h"
-#include "host/project.h"
-#include "host/residual.h"
+#include "host/mesh/mesh.h"
+#include "host/geom/project.h"
+#include "host/fit/residual.h"
 
 static void test_known_offsets(void **state)
 {

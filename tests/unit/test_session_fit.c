@@ -10,8 +10,8 @@
 
 #include <cmocka.h>
 
-#include "host/project.h"
-#include "host/session.h"
+#include "host/geom/project.h"
+#include "host/session/session.h"
 
 #define TW 1024
 #define TH 512

@@ -11,7 +11,7 @@
 
 #include <cmocka.h>
 
-#include "host/mesh_io.h"
+#include "host/mesh/mesh_io.h"
 #include "session_fixture.h"
 
 /* A state touching every field: corrs, two lines (one pairing), pending

@@ -12,11 +12,11 @@
 #include <math.h>
 #include <cmocka.h>
 
-#include "host/annot.h"
-#include "host/mesh.h"
-#include "host/project.h"
-#include "host/template.h"
-#include "host/deform.h"
+#include "host/head/annot.h"
+#include "host/mesh/mesh.h"
+#include "host/geom/project.h"
+#include "host/fit/template.h"
+#include "host/fit/deform.h"
 
 static void random_frame(struct template_organ_params *tp, unsigned *seed)
 {

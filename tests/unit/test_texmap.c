@@ -13,9 +13,9 @@
 #include <math.h>
 #include <cmocka.h>
 
-#include "host/mesh.h"
-#include "host/project.h"
-#include "host/texmap.h"
+#include "host/mesh/mesh.h"
+#include "host/geom/project.h"
+#include "host/fit/texmap.h"
 
 #define NLAT 60
 #define NLON 120

@@ -10,7 +10,7 @@
 
 #include <cmocka.h>
 
-#include "host/undo.h"
+#include "host/session/undo.h"
 #include "session_fixture.h"
 
 static void test_history(void **state)
