@@ -58,8 +58,9 @@ static const char fit_usage[] =
 	"        --json               print the report as one JSON object (keys include\n"
 	"                             rms_px_before, rms_px_after, organs, method,\n"
 	"                             stages: per stage the marks' distance to their\n"
-	"                             rays in mm (median, max), the residual in px and\n"
-	"                             what it changed; patch_correction_px: what the\n"
+	"                             rays in mm (median, max), the residual in px\n"
+	"                             (rms_px, and organs_px per organ) and what it\n"
+	"                             changed; patch_correction_px: what the\n"
 	"                             Delaunay patches still correct, mean and max)\n"
 	"    Without correspondences and without --auto, a texture WITH scan metadata\n"
 	"    is mapped by the metric cylinder alone, and the landmark positions it\n"
@@ -151,6 +152,23 @@ static void fit_print_text(const struct session *s, const char *out)
 			printf("%-10s %11.2f %10.2f %8.2f  %s\n", session_stage_name((enum session_stage)k),
 			       r->stage[k].ray_median_mm, r->stage[k].ray_max_mm, r->stage[k].rms_px,
 			       r->stage[k].change);
+	if (s->st.ncorr) {
+		printf("%-10s", "stage px");
+		for (int g = 0; g < RESIDUAL_GROUPS; g++)
+			printf(" %10s", residual_group_name((enum residual_group)g));
+		printf("\n");
+	}
+	for (int k = 0; s->st.ncorr && k < SESSION_STAGES; k++) {
+		if (!r->stage[k].ran)
+			continue;
+		printf("%-10s", session_stage_name((enum session_stage)k));
+		for (int g = 0; g < RESIDUAL_GROUPS; g++)
+			if (r->stage[k].organ_n[g])
+				printf(" %10.2f", r->stage[k].organ_rms_px[g]);
+			else
+				printf(" %10s", "-");
+		printf("\n");
+	}
 	if (r->nres) {
 		printf("%-12s %5s %14s %13s %12s\n", "residual", "n", "rms_px_before", "rms_px_after",
 		       "max_px_after");
@@ -203,11 +221,7 @@ static int fit_print_json(const struct session *s, const char *out, const double
 			cJSON_AddBoolToObject(x, "ran", r->stage[k].ran);
 			if (!r->stage[k].ran)
 				continue;
-			cJSON_AddNumberToObject(x, "ray_median_mm", r->stage[k].ray_median_mm);
-			cJSON_AddNumberToObject(x, "ray_max_mm", r->stage[k].ray_max_mm);
-			cJSON_AddNumberToObject(x, "rms_px", r->stage[k].rms_px);
-			cJSON_AddNumberToObject(x, "suspect_marks", r->stage[k].nsuspect);
-			cJSON_AddStringToObject(x, "change", r->stage[k].change);
+			session_stage_to_json(x, &r->stage[k]);
 		}
 	}
 	a = cJSON_AddArrayToObject(o, "organs");

@@ -39,6 +39,7 @@
 #include "host/head/annot.h"
 #include "host/mesh/mesh.h"
 #include "host/geom/project.h"
+#include "host/fit/residual.h"
 
 #define SESSION_PATH_MAX      1024
 #define SESSION_MAX_CORR      4096	/* correspondences per session */
@@ -130,11 +131,14 @@ struct session_residual {
 #define SESSION_CHANGE_MAX    256
 
 /* What one stage did: the marked vertices' distances to their rays (mm),
- * the overall residual (px) after it, and what it changed, for people. */
+ * the residual (px) after it, overall and per organ, and what it changed,
+ * for people. */
 struct session_stage_report {
 	int ran;
 	double ray_median_mm, ray_max_mm;
 	double rms_px;
+	double organ_rms_px[RESIDUAL_GROUPS];	/* by enum residual_group */
+	uint32_t organ_n[RESIDUAL_GROUPS];	/* 0: no mark of that organ */
 	uint32_t nsuspect;		/* marks farther than 3 Huber thresholds */
 	char change[SESSION_CHANGE_MAX];
 };
@@ -297,6 +301,11 @@ int session_redo(struct session *s, const char **label);
 int session_save(const struct session *s, const char *path, struct errbuf *eb);
 /* Serialises to a malloc'ed JSON string (caller frees). */
 int session_to_json(const struct session *s, char **out, struct errbuf *eb);
+/* Adds one stage's figures (ray_median_mm, ray_max_mm, rms_px,
+ * suspect_marks, organs_px {organ: rms}, change) to the JSON object o: the
+ * one layout of a stage in session files and in `scanfit fit --json`. */
+struct cJSON;
+void session_stage_to_json(struct cJSON *o, const struct session_stage_report *r);
 /* Loads a session file: reloads the model, annotations, texture and
  * metadata it names, then the user state and results. Relative paths are
  * taken relative to the session file's directory. */

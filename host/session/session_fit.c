@@ -525,7 +525,8 @@ static int organs_keep_better(const struct session *s, struct fit_ctx *c,
 	return n;
 }
 
-/* One stage's figures: ray distances and the overall residual on mesh m. */
+/* One stage's figures: ray distances and the residual, overall and per
+ * organ, on mesh m. */
 static void stage_report(struct session_stage_report *r, const struct fit_ctx *c,
 			 const struct project *p, const struct mesh *m)
 {
@@ -538,8 +539,13 @@ static void stage_report(struct session_stage_report *r, const struct fit_ctx *c
 		r->ray_max_mm = st.max_mm;
 		r->nsuspect = st.nsuspect;
 	}
-	if (!residual_compute(p, m, c->f, c->nf, &rr, NULL))
+	if (!residual_compute(p, m, c->f, c->nf, &rr, NULL)) {
 		r->rms_px = rr.rms_all;
+		for (int g = 0; g < RESIDUAL_GROUPS; g++) {
+			r->organ_rms_px[g] = rr.rms[g];
+			r->organ_n[g] = rr.count[g];
+		}
+	}
 	residual_free(&rr);
 }
 

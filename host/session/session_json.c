@@ -113,6 +113,22 @@ static cJSON *state_to_json(const struct session_state *st)
 	return o;
 }
 
+void session_stage_to_json(cJSON *o, const struct session_stage_report *r)
+{
+	cJSON *g;
+
+	cJSON_AddNumberToObject(o, "ray_median_mm", r->ray_median_mm);
+	cJSON_AddNumberToObject(o, "ray_max_mm", r->ray_max_mm);
+	cJSON_AddNumberToObject(o, "rms_px", r->rms_px);
+	cJSON_AddNumberToObject(o, "suspect_marks", r->nsuspect);
+	g = cJSON_AddObjectToObject(o, "organs_px");
+	for (int k = 0; g && k < RESIDUAL_GROUPS; k++)
+		if (r->organ_n[k])
+			cJSON_AddNumberToObject(g, residual_group_name((enum residual_group)k),
+						r->organ_rms_px[k]);
+	cJSON_AddStringToObject(o, "change", r->change);
+}
+
 static cJSON *result_to_json(const struct session_result *r)
 {
 	cJSON *o = cJSON_CreateObject(), *a;
@@ -143,10 +159,7 @@ static cJSON *result_to_json(const struct session_result *r)
 		x = cJSON_CreateObject();
 		cJSON_AddItemToArray(a, x);
 		cJSON_AddStringToObject(x, "name", session_stage_name((enum session_stage)k));
-		cJSON_AddNumberToObject(x, "ray_median_mm", r->stage[k].ray_median_mm);
-		cJSON_AddNumberToObject(x, "ray_max_mm", r->stage[k].ray_max_mm);
-		cJSON_AddNumberToObject(x, "rms_px", r->stage[k].rms_px);
-		cJSON_AddStringToObject(x, "change", r->stage[k].change);
+		session_stage_to_json(x, &r->stage[k]);
 	}
 	a = cJSON_AddArrayToObject(o, "residuals");
 	for (uint32_t i = 0; a && i < r->nres; i++) {

@@ -160,6 +160,60 @@ static void test_fit_remap_undo(void **state)
 	session_free(s);
 }
 
+/* The per-stage, per-organ residuals: placement alone leaves the lower lip's
+ * 4 px in the mouth and nothing elsewhere; the stages after it take the
+ * mouth's down. With placement alone, its mouth figure is the RMS, computed
+ * here, of the mouth marks (landmarks 48-67) against the placed model. */
+static void test_stage_organs(void **state)
+{
+	struct session *s = make_session();
+	struct errbuf eb = { "" };
+	const struct session_stage_report *pl, *tp;
+	uint32_t total = 0, nm = 0;
+	double ss = 0;
+
+	(void)state;
+	assert_int_equal(session_fit(s, &eb), 0);
+	pl = &s->result.stage[SESSION_STAGE_PLACE];
+	tp = &s->result.stage[SESSION_STAGE_TEMPLATES];
+	assert_true(pl->ran && tp->ran);
+	for (int g = 0; g < RESIDUAL_GROUPS; g++)
+		total += pl->organ_n[g];
+	printf("checked: place: mouth %.2f px, jaw %.2f px, nose %.2f px over %u marks (%u set)\n",
+	       pl->organ_rms_px[RESIDUAL_MOUTH], pl->organ_rms_px[RESIDUAL_JAW],
+	       pl->organ_rms_px[RESIDUAL_NOSE], total, s->st.ncorr);
+	assert_int_equal(total, s->st.ncorr);
+	/* 5 of the 20 mouth marks 4 px off: an exact placement leaves
+	 * 4 * sqrt(5/20) = 2 px, a robust one about that */
+	assert_true(pl->organ_rms_px[RESIDUAL_MOUTH] > 1.2 && pl->organ_rms_px[RESIDUAL_MOUTH] < 3);
+	assert_true(pl->organ_rms_px[RESIDUAL_JAW] < 1.0 && pl->organ_rms_px[RESIDUAL_NOSE] < 0.5);
+	printf("checked: templates stage: mouth %.2f px (< half of place's)\n",
+	       tp->organ_rms_px[RESIDUAL_MOUTH]);
+	assert_true(tp->organ_rms_px[RESIDUAL_MOUTH] < 0.5 * pl->organ_rms_px[RESIDUAL_MOUTH]);
+	assert_int_equal(session_set_stages(s, 1u << SESSION_STAGE_PLACE, 0, &eb), 0);
+	assert_int_equal(session_fit(s, &eb), 0);
+	assert_false(s->result.stage[SESSION_STAGE_TEMPLATES].ran);
+	for (uint32_t k = 0; k < s->st.ncorr; k++) {
+		int lm = -1;
+		double q[2], dx, dy;
+		for (int i = 0; i < 68 && lm < 0; i++)
+			if (s->annot.landmarks[i] == s->st.corr[k].vertex)
+				lm = i;
+		if (lm < 48)
+			continue;
+		project_point(&s->result.proj, &s->result.mesh.pos[3 * s->st.corr[k].vertex], q);
+		dx = project_unwrap_near(&s->result.proj, s->st.corr[k].x, q[0]) - q[0];
+		dy = s->st.corr[k].y - q[1];
+		ss += dx * dx + dy * dy;
+		nm++;
+	}
+	printf("checked: place only: mouth %.4f px over %u marks = %.4f px recomputed here\n",
+	       pl->organ_rms_px[RESIDUAL_MOUTH], pl->organ_n[RESIDUAL_MOUTH], sqrt(ss / nm));
+	assert_int_equal(pl->organ_n[RESIDUAL_MOUTH], nm);
+	assert_true(fabs(pl->organ_rms_px[RESIDUAL_MOUTH] - sqrt(ss / nm)) < 1e-3);
+	session_free(s);
+}
+
 static void test_metric_fallback(void **state)
 {
 	struct session *s = make_session();
@@ -188,6 +242,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_fit_remap_undo),
+		cmocka_unit_test(test_stage_organs),
 		cmocka_unit_test(test_metric_fallback),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
