@@ -10,7 +10,16 @@
  *
  * usage: bench_texmap OUT.json SCIPY_SCRIPT   (data from $SHARED_DIR)
  * SCIPY_SCRIPT "-" skips the scipy side (for profiling only; the scipy keys
- * are then -1). A failing scipy run (e.g. no python3-scipy) is an error. */
+ * are then -1). A failing scipy run (e.g. no python3-scipy) is an error.
+ *
+ * Where a vertex's pixels differ from scipy's by more than 1e-3 px, the
+ * triangle scipy put it in is checked: a Delaunay triangulation is not
+ * unique where four features are cocircular (a face's symmetric landmarks
+ * make isosceles trapezoids, which always are), so a difference inside a
+ * scipy triangle that our triangulation lacks and whose circumcircle passes
+ * through a fourth feature (|incircle| <= 1e-9 of its scale) is a tie that
+ * both sides resolve correctly. Any other difference is a disagreement, and
+ * it fails the run (exit 1) after the JSON is written. */
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <math.h>
@@ -25,6 +34,7 @@
 #include "host/fit/deform.h"
 #include "host/mesh/mesh.h"
 #include "host/mesh/mesh_io.h"
+#include "host/geom/predicates.h"
 #include "host/geom/project.h"
 #include "host/fit/template.h"
 #include "host/fit/texmap.h"
@@ -290,10 +300,42 @@ static int dump_for_scipy(const char *path, const struct mesh *m, const struct p
 	return fclose(o);
 }
 
-/* Runs the scipy script; returns its time and compares its pixels. */
+/* Is scipy's triangle t (feature indices) explained by a cocircular tie:
+ * not one of ours, and a fourth feature on its circumcircle? fp: the
+ * features' projections (2 per feature), canon: each feature's first
+ * duplicate (the triangulation merges exact duplicates). */
+static int cocircular_tie(const int32_t t[3], const double *fp, const uint32_t *canon,
+			  uint32_t nf, const uint32_t *ours, uint32_t nours)
+{
+	uint32_t a = canon[t[0]], b = canon[t[1]], c = canon[t[2]];
+	double scale = 0;
+
+	for (uint32_t k = 0; k < nours; k++) {
+		uint32_t x = canon[ours[3 * k]], y = canon[ours[3 * k + 1]], z = canon[ours[3 * k + 2]];
+		if ((x == a || x == b || x == c) && (y == a || y == b || y == c) &&
+		    (z == a || z == b || z == c))
+			return 0;	/* the same triangle: no tie explains it */
+	}
+	for (int i = 0; i < 3; i++)
+		for (int j = 0; j < 3; j++)
+			scale = fmax(scale, fmax(fabs(fp[2 * t[i]] - fp[2 * t[j]]),
+						 fabs(fp[2 * t[i] + 1] - fp[2 * t[j] + 1])));
+	for (uint32_t d = 0; d < nf; d++) {
+		if (canon[d] == a || canon[d] == b || canon[d] == c)
+			continue;
+		if (fabs(pred_incircle(&fp[2 * a], &fp[2 * b], &fp[2 * c], &fp[2 * d])) <=
+		    1e-9 * pow(scale, 4))
+			return 1;
+	}
+	return 0;
+}
+
+/* Runs the scipy script; returns its time and compares its pixels, counting
+ * the differences (*ndiff) and those no cocircular tie explains (*nbad). */
 static double run_scipy(const char *script, const char *data, const struct texmap *tm,
-			uint32_t nv, const struct project *p, double *maxdiff, uint32_t *inside,
-			double *cpu)
+			uint32_t nv, const struct project *p, const struct texmap_feature *f,
+			double *maxdiff, uint32_t *inside, double *cpu, uint32_t *ndiff,
+			uint32_t *nbad)
 {
 	char cmd[1024], line[512], path[600];
 	FILE *pp;
@@ -323,40 +365,72 @@ static double run_scipy(const char *script, const char *data, const struct texma
 	{
 		double *px = malloc(16 * (size_t)nv);
 		uint8_t *in = malloc(nv);
-		FILE *a, *b;
-		const double *ours = texmap_pixels(tm);
+		int32_t *simp = malloc(12 * (size_t)nv);
+		FILE *a, *b, *c;
+		const double *ours = texmap_pixels(tm), *proj = texmap_projected(tm);
+		uint32_t nours, canon[68];
+		const uint32_t *otri = texmap_delaunay(tm, &nours);
+		double fp[136], worst_bad = 0;
 
+		for (uint32_t i = 0; i < 68; i++) {
+			fp[2 * i] = proj[2 * f[i].vertex];
+			fp[2 * i + 1] = proj[2 * f[i].vertex + 1];
+			canon[i] = i;
+			for (uint32_t j = 0; j < i; j++)
+				if (fp[2 * j] == fp[2 * i] && fp[2 * j + 1] == fp[2 * i + 1]) {
+					canon[i] = canon[j];
+					break;
+				}
+		}
 		snprintf(path, sizeof(path), "%s.out", data);
 		a = fopen(path, "rb");
 		snprintf(path, sizeof(path), "%s.inside", data);
 		b = fopen(path, "rb");
-		uint32_t nbig = 0;
-
+		snprintf(path, sizeof(path), "%s.simplex", data);
+		c = fopen(path, "rb");
+		*ndiff = 0;
+		*nbad = 0;
 		*maxdiff = -1;
-		if (a && b && fread(px, 16, nv, a) == nv && fread(in, 1, nv, b) == nv) {
+		if (px && in && simp && otri && a && b && c && fread(px, 16, nv, a) == nv &&
+		    fread(in, 1, nv, b) == nv && fread(simp, 12, nv, c) == nv) {
 			*maxdiff = 0;
 			for (uint32_t v = 0; v < nv; v++) {
 				if (!in[v])
 					continue;
 				double dx = fabs(project_unwrap_near(p, ours[2 * v], px[2 * v]) - px[2 * v]);
 				double dy = fabs(ours[2 * v + 1] - px[2 * v + 1]);
-				*maxdiff = fmax(*maxdiff, fmax(dx, dy));
-				nbig += fmax(dx, dy) > 1e-3;
+				double d = fmax(dx, dy);
+				*maxdiff = fmax(*maxdiff, d);
+				if (d <= 1e-3)
+					continue;
+				(*ndiff)++;
+				if (!cocircular_tie(&simp[3 * v], fp, canon, 68, otri, nours)) {
+					(*nbad)++;
+					worst_bad = fmax(worst_bad, d);
+				}
 			}
+		} else {
+			*nbad = nv;	/* nothing to compare with: a disagreement */
 		}
-		printf("scipy comparison (%u vertices): %u of scipy's inside vertices differ by > 1e-3 px (max %.3g px)\n",
-		       nv, nbig, *maxdiff);
+		printf("scipy comparison (%u vertices): %u of scipy's inside vertices differ by > 1e-3 px "
+		       "(max %.3g px); %u of them not explained by a cocircular tie (max %.3g px)\n",
+		       nv, *ndiff, *maxdiff, *nbad, worst_bad);
 		if (a)
 			fclose(a);
 		if (b)
 			fclose(b);
+		if (c)
+			fclose(c);
 		free(px);
 		free(in);
+		free(simp);
 		/* the exchange files are large: remove them */
 		unlink(data);
 		snprintf(path, sizeof(path), "%s.out", data);
 		unlink(path);
 		snprintf(path, sizeof(path), "%s.inside", data);
+		unlink(path);
+		snprintf(path, sizeof(path), "%s.simplex", data);
 		unlink(path);
 	}
 	return ms;
@@ -371,7 +445,7 @@ int main(int argc, char **argv)
 	struct scan_meta meta;
 	struct project p;
 	struct texmap_feature f[68];
-	uint32_t lm[68], ins_ict = 0, ins_big = 0;
+	uint32_t lm[68], ins_ict = 0, ins_big = 0, nd_ict = 0, nd_big = 0, nb_ict = 0, nb_big = 0;
 	struct errbuf eb = {""};
 	float bmin[3], bmax[3];
 	struct run ri, rb;
@@ -466,7 +540,8 @@ int main(int argc, char **argv)
 	noscipy = strcmp(argv[2], "-") == 0;
 	dump_for_scipy(data, &ict, &p, f);
 	if (!noscipy) {
-		sc_ict = run_scipy(argv[2], data, ri.tm, ict.nverts, &p, &md_ict, &ins_ict, &scc_ict);
+		sc_ict = run_scipy(argv[2], data, ri.tm, ict.nverts, &p, f, &md_ict, &ins_ict, &scc_ict,
+				   &nd_ict, &nb_ict);
 		if (sc_ict < 0) {
 			fprintf(stderr, "bench_texmap: the scipy reference failed (Debian's python3-numpy and python3-scipy are needed: apt-get install python3-scipy)\n");
 			return 1;
@@ -509,7 +584,8 @@ int main(int argc, char **argv)
 		dump_for_scipy(data, &big[2], &p, f);
 	}
 	if (!noscipy) {
-		sc_big = run_scipy(argv[2], data, rb.tm, big[2].nverts, &p, &md_big, &ins_big, &scc_big);
+		sc_big = run_scipy(argv[2], data, rb.tm, big[2].nverts, &p, f, &md_big, &ins_big, &scc_big,
+				   &nd_big, &nb_big);
 		if (sc_big < 0) {
 			fprintf(stderr, "bench_texmap: the scipy reference failed on the 1M mesh\n");
 			return 1;
@@ -560,6 +636,12 @@ int main(int argc, char **argv)
 	cJSON_AddNumberToObject(js, "max_diff_vs_scipy_px", fmax(md_ict, md_big));
 	cJSON_AddNumberToObject(js, "max_diff_vs_scipy_ict_px", md_ict);
 	cJSON_AddNumberToObject(js, "max_diff_vs_scipy_mesh1m_px", md_big);
+	cJSON_AddNumberToObject(js, "differ_vs_scipy_ict_vertices", nd_ict);
+	cJSON_AddNumberToObject(js, "differ_vs_scipy_mesh1m_vertices", nd_big);
+	cJSON_AddNumberToObject(js, "differ_vs_scipy_cocircular_vertices",
+				nd_ict - nb_ict + nd_big - nb_big);
+	cJSON_AddNumberToObject(js, "disagree_vs_scipy_vertices", nb_ict + nb_big);
+	cJSON_AddBoolToObject(js, "agrees_with_scipy", nb_ict + nb_big == 0);
 	cJSON_AddNumberToObject(js, "scipy_inside_vertices_ict", ins_ict);
 	cJSON_AddNumberToObject(js, "threads", 2);
 	cJSON_AddBoolToObject(js, "goal_ict_incremental_1ms", ri.inc_ms <= 1.0);
@@ -580,5 +662,10 @@ int main(int argc, char **argv)
 	mesh_free(&ict);
 	for (int i = 0; i < 3; i++)
 		mesh_free(&big[i]);
+	if (nb_ict + nb_big) {
+		fprintf(stderr, "bench_texmap: %u vertices disagree with scipy where no cocircular tie "
+			"explains it: the mapping is wrong there\n", nb_ict + nb_big);
+		return 1;
+	}
 	return 0;
 }

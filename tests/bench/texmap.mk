@@ -1,6 +1,7 @@
 # tests/bench/texmap.mk - texture-coordinate update speed on the ICT head and a
 # ~1M-vertex subdivision, against scipy (Debian's /usr/bin/python3 with
-# python3-scipy; the bench fails if it is missing) on the same work.
+# python3-scipy; the bench fails if it is missing) on the same work. A pixel
+# difference from scipy that no cocircular tie explains fails the run.
 
 BENCHES += texmap
 

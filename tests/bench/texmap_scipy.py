@@ -60,6 +60,11 @@ def main():
         cpu.append((time.process_time() - c0) * 1000.0)
     out.astype(np.float64).tofile(path + ".out")
     np.asarray(inside, dtype=np.uint8).tofile(path + ".inside")
+    # the feature triangle scipy put each vertex in (-1: outside), so that
+    # the C side can tell a cocircular tie from a real disagreement
+    simp = np.full((nv, 3), -1, dtype=np.int32)
+    simp[inside] = tri.simplices[s[inside]]
+    simp.tofile(path + ".simplex")
     print(json.dumps({"scipy_ms": min(runs),
                       "scipy_cpu_ms": min(cpu),
                       "scipy_median_ms": sorted(runs)[len(runs) // 2],
