@@ -3,6 +3,7 @@
  * logical levels with active-low, input edges, exact step counts with the
  * step timeline, and the e-stop disabling the driver from its edge. */
 #include <errno.h>
+#include <math.h>
 #include <poll.h>
 #include <pthread.h>
 #include <setjmp.h>
@@ -21,24 +22,30 @@
 #include "firmware/station_priv.h"
 #include "firmware/timeline.h"
 
+#define WATCH_EDGES 1024
+
 struct watch {
 	pthread_mutex_t lock;
 	int steps;		/* rising edges on STEP */
+	int64_t step_ns[WATCH_EDGES];	/* when the chip saw them (first ones) */
 	int64_t enable_off_ns;	/* when ENABLE went inactive (physical 1) */
 	int enable_phys;
 };
 
 static struct emu_bed *bed;
 static struct emu_gpio *chip;
-static struct watch w = { PTHREAD_MUTEX_INITIALIZER, 0, 0, 0 };
+static struct watch w = { .lock = PTHREAD_MUTEX_INITIALIZER };
 static struct pinmap pm;
 
 static void on_change(void *ctx, unsigned line, int value, int64_t ts_ns)
 {
 	(void)ctx;
 	pthread_mutex_lock(&w.lock);
-	if (line == 0 && value == 1)
+	if (line == 0 && value == 1) {
+		if (w.steps < WATCH_EDGES)
+			w.step_ns[w.steps] = ts_ns;
 		w.steps++;
+	}
 	if (line == 2) {
 		if (value == 1 && w.enable_phys == 0)
 			w.enable_off_ns = ts_ns;
@@ -200,6 +207,9 @@ static void test_motor_exact_steps_and_timeline(void **state)
 	       steps, (long long)motor_position(m), timeline_count(tl),
 	       (r.end_ns - r.start_ns) / 1e6, (long long)r.late_steps, r.max_late_ns / 1e6);
 	/* Backwards with a stop request half-way: decelerates, ends early. */
+	pthread_mutex_lock(&w.lock);
+	w.steps = 0;
+	pthread_mutex_unlock(&w.lock);
 	assert_int_equal(motor_move(m, -400, 800, 4000, NULL), 0);
 	usleep(150000);
 	motor_stop(m);
@@ -211,6 +221,26 @@ static void test_motor_exact_steps_and_timeline(void **state)
 	assert_int_equal(emu_gpio_get(chip, 1), 1);	/* DIR set for negative */
 	printf("checked: stop request after 150 ms -> stopped after %lld of 400 steps, "
 	       "position %lld\n", (long long)r.steps, (long long)motor_position(m));
+	{
+		/* The stop's timing as the chip saw it, from kinematics rather
+		 * than firmware/profile.c: standing still on the last step at
+		 * 4000 steps/s^2, the last j steps take sqrt(2 j / a) s; within
+		 * 10 % + 3 ms (emulated ioctls; two edge times per figure). */
+		static const int span[] = { 1, 4, 16 };
+
+		pthread_mutex_lock(&w.lock);
+		steps = w.steps;
+		pthread_mutex_unlock(&w.lock);
+		assert_int_equal(steps, r.steps);
+		assert_true(steps > 16 && steps <= WATCH_EDGES);
+		for (size_t i = 0; i < sizeof(span) / sizeof(span[0]); i++) {
+			double got = (w.step_ns[steps - 1] - w.step_ns[steps - 1 - span[i]]) / 1e9;
+			double want = sqrt(2.0 * span[i] / 4000.0);
+			printf("checked: the chip saw the last %d steps of the stop in %.1f ms "
+			       "(kinematics %.1f ms +- 10 %% + 3 ms)\n", span[i], got * 1e3, want * 1e3);
+			assert_true(fabs(got - want) <= 0.1 * want + 0.003);
+		}
+	}
 	motor_free(m);
 	assert_int_equal(emu_gpio_get(chip, 2), 1);	/* driver off after free */
 	timeline_free(tl);

@@ -3,6 +3,7 @@
  * requests, and position lookup by time. (Real libgpiod timing is in
  * tests/integration/itest_gpio.c.) */
 #include <errno.h>
+#include <math.h>
 #include <poll.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -18,12 +19,14 @@
 #include "firmware/motor.h"
 #include "firmware/timeline.h"
 
+#define FAKE_EDGES 4096
+
 struct fake {
 	struct gpio g;
 	atomic_int level[PIN_COUNT];
 	atomic_int rising_steps;
 	atomic_int writes;
-	atomic_llong step_ns[64];	/* times of the first 64 rising edges */
+	atomic_llong step_ns[FAKE_EDGES];	/* times of the first rising edges */
 };
 
 static int64_t now_ns(void)
@@ -42,7 +45,7 @@ static int fake_set(struct gpio *g, enum pin_signal s, int v)
 	if (s == PIN_STEP && v && !atomic_load(&f->level[s])) {
 		int n = atomic_fetch_add(&f->rising_steps, 1);
 
-		if (n < 64)
+		if (n < FAKE_EDGES)
 			atomic_store(&f->step_ns[n], now_ns());
 	}
 	atomic_store(&f->level[s], v);
@@ -184,9 +187,29 @@ static void test_stop_and_halt(void **state)
 	assert_int_equal(r.end, MOTOR_END_STOPPED);
 	/* 125 planned, plus steps issued while the request was on its way. */
 	assert_true(motor_position(m) - before <= 130);
-	assert_true(motor_position(m) - before >= 1);
+	assert_true(motor_position(m) - before >= 120);
 	printf("checked: stop at step %lld -> decelerated over %lld more steps (125 planned "
-	       "at 1000 steps/s^2, limit 130)\n", (long long)before, (long long)(motor_position(m) - before));
+	       "at 1000 steps/s^2, 120..130)\n", (long long)before, (long long)(motor_position(m) - before));
+	{
+		/* The deceleration's timing, from kinematics rather than from
+		 * firmware/profile.c: stopping at 1000 steps/s^2 to stand still on
+		 * the last step, the last j steps take sqrt(2 j / a) s. Checked
+		 * over the last 1, 5, 25 and 100 steps within 5 % + 2 ms (two
+		 * edge times each: robust to scheduling jitter). A deceleration at
+		 * another rate, or none, is off by far more. */
+		int n = atomic_load(&f.rising_steps);
+		static const int span[] = { 1, 5, 25, 100 };
+
+		assert_true(n > 100 && n <= FAKE_EDGES);
+		for (size_t i = 0; i < sizeof(span) / sizeof(span[0]); i++) {
+			double got = (atomic_load(&f.step_ns[n - 1]) -
+				      atomic_load(&f.step_ns[n - 1 - span[i]])) / 1e9;
+			double want = sqrt(2.0 * span[i] / 1000.0);
+			printf("checked: the last %d steps of the stop took %.1f ms (kinematics %.1f ms "
+			       "+- 5 %% + 2 ms)\n", span[i], got * 1e3, want * 1e3);
+			assert_true(fabs(got - want) <= 0.05 * want + 0.002);
+		}
+	}
 	assert_int_equal(motor_move(m, 100000, 500, 1000, NULL), 0);
 	usleep(300000);
 	motor_halt(m);

@@ -280,8 +280,12 @@ static double compare_full(struct fx *x)
 	b = texmap_pixels(t2);
 	for (uint32_t v = 0; v < m2.nverts; v++)
 		maxd = fmax(maxd, fmax(xdiff(&x->p, a[2 * v], b[2 * v]), fabs(a[2 * v + 1] - b[2 * v + 1])));
-	for (uint32_t i = 0; i < 2 * m2.nverts; i++)
-		maxd = fmax(maxd, fabs(x->m.uv[i] - m2.uv[i]) > 0.5 ? 0 : fabs(x->m.uv[i] - m2.uv[i]) * 1024);
+	/* u wraps (0 and 1 are the same column): compare it modulo 1; v does not */
+	for (uint32_t v = 0; v < m2.nverts; v++) {
+		double du = fmod(fabs((double)x->m.uv[2 * v] - m2.uv[2 * v]), 1.0);
+		double dv = fabs((double)x->m.uv[2 * v + 1] - m2.uv[2 * v + 1]);
+		maxd = fmax(maxd, fmax(fmin(du, 1.0 - du), dv) * 1024);
+	}
 	texmap_free(t2);
 	mesh_free(&m2);
 	return maxd;
