@@ -271,6 +271,50 @@ static void test_stalled_partial_frame(void **state)
 	frame_decoder_free(d);
 }
 
+/* Golden bytes written by hand from PROTOCOL.md section 1 (little-endian;
+ * hcrc = crc32 of bytes 0..17 & 0xFFFF, pcrc = crc32 of the payload, both
+ * computed with Python's zlib.crc32), not by this encoder. */
+static void test_golden_bytes(void **state)
+{
+	static const uint8_t data[] = {
+		0xa5, 0x5c, 0x11, 0x02, 0x34, 0x12, 0x05, 0x00, 0x03, 0x00, 0x01, 0x00,
+		0x00, 0x80, 0x05, 0x00, 0x00, 0x00, 0x4e, 0x2e, 'h', 'e', 'l', 'l', 'o',
+		0x86, 0xa6, 0x10, 0x36,
+	};
+	static const uint8_t ack[] = {
+		0xa5, 0x5c, 0x12, 0x00, 0x34, 0x12, 0x00, 0x00, 0x06, 0x00, 0x00, 0x00,
+		0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x47, 0xd7, 0x00, 0x00, 0x00, 0x00,
+	};
+	struct frame_hdr h = { .type = FRAME_DATA, .flags = FRAME_F_ACKREQ, .session = 0x1234,
+			       .seq = 5, .ack = 3, .sack = 0x80000001u, .len = 5 };
+	struct frame_hdr a = { .type = FRAME_ACK, .session = 0x1234, .ack = 6 }, got;
+	struct frame_decoder *d = frame_decoder_new();
+	const uint8_t *payload;
+	uint8_t out[64];
+
+	(void)state;
+	assert_int_equal(frame_encode(&h, "hello", out, sizeof(out)), (long)sizeof(data));
+	assert_memory_equal(out, data, sizeof(data));
+	assert_int_equal(frame_encode(&a, NULL, out, sizeof(out)), (long)sizeof(ack));
+	assert_memory_equal(out, ack, sizeof(ack));
+	printf("checked: a DATA frame (ACKREQ, session 0x1234, seq 5, ack 3, sack 0x80000001, "
+	       "\"hello\") and an empty ACK encode to PROTOCOL.md's bytes (%zu, %zu)\n",
+	       sizeof(data), sizeof(ack));
+	assert_non_null(d);
+	assert_int_equal(frame_decoder_feed(d, data, sizeof(data)), sizeof(data));
+	assert_int_equal(frame_decoder_next(d, &got, &payload), 1);
+	assert_int_equal(got.type, FRAME_DATA);
+	assert_int_equal(got.flags, FRAME_F_ACKREQ);
+	assert_int_equal(got.session, 0x1234);
+	assert_int_equal(got.seq, 5);
+	assert_int_equal(got.ack, 3);
+	assert_true(got.sack == 0x80000001u);
+	assert_int_equal(got.len, 5);
+	assert_memory_equal(payload, "hello", 5);
+	printf("checked: the golden DATA frame decodes to its fields\n");
+	frame_decoder_free(d);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -280,6 +324,7 @@ int main(void)
 		cmocka_unit_test(test_damaged_count),
 		cmocka_unit_test(test_bounded_on_noise),
 		cmocka_unit_test(test_stalled_partial_frame),
+		cmocka_unit_test(test_golden_bytes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -291,6 +291,90 @@ static void test_scan_id_over_limit(void **state)
 	}
 }
 
+/* Golden bytes: written by hand from PROTOCOL.md's tables (little-endian
+ * integers, str = u32 length including the NUL, then the bytes), not by
+ * this codec; encoding must give exactly them, decoding them the fields. */
+static void hexbytes(const char *hex, uint8_t *out, size_t *n)
+{
+	*n = 0;
+	for (; hex[0] && hex[1]; hex += 2) {
+		unsigned v;
+		assert_int_equal(sscanf(hex, "%2x", &v), 1);
+		out[(*n)++] = (uint8_t)v;
+	}
+}
+
+static void golden(const struct msg *m, const char *hex, const char *what)
+{
+	uint8_t want[256], got[256];
+	size_t n;
+	long len;
+	struct msg d;
+
+	hexbytes(hex, want, &n);
+	len = msg_encode(m, got, sizeof(got), NULL);
+	printf("checked: %s encodes to the %zu bytes PROTOCOL.md gives (%ld)\n", what, n, len);
+	assert_int_equal(len, (long)n);
+	assert_memory_equal(got, want, n);
+	assert_int_equal(msg_decode(want, n, &d, NULL), 0);
+	assert_int_equal(d.type, m->type);
+	assert_int_equal(d.req_id, m->req_id);
+}
+
+static void test_golden_bytes(void **state)
+{
+	struct msg r = MSG_INIT(SCAN_READ), e = MSG_INIT(ERROR), s = MSG_INIT(STATUS), d;
+	uint8_t buf[256];
+	size_t n;
+
+	(void)state;
+	/* 0x39, req 7, str "20261222-0001" (14 with NUL), file u8, offset u64,
+	 * length u32, accept u8 */
+	r.req_id = 7;
+	r.u.scan_read.scan_id = "20261222-0001";
+	r.u.scan_read.file = MSG_FILE_TEXTURE;
+	r.u.scan_read.offset = 0x0102030405060708ull;
+	r.u.scan_read.length = 4096;
+	r.u.scan_read.accept = MSG_ACCEPT_ZSTD;
+	golden(&r, "39" "07000000" "0e000000" "32303236313232322d3030303100" "00"
+		   "0807060504030201" "00100000" "01", "SCAN_READ");
+	hexbytes("39" "07000000" "0e000000" "32303236313232322d3030303100" "00"
+		 "0807060504030201" "00100000" "01", buf, &n);
+	assert_int_equal(msg_decode(buf, n, &d, NULL), 0);
+	assert_string_equal(d.u.scan_read.scan_id, "20261222-0001");
+	assert_true(d.u.scan_read.offset == 0x0102030405060708ull);
+	assert_int_equal(d.u.scan_read.length, 4096);
+	assert_int_equal(d.u.scan_read.accept, 1);
+	/* 0x02, req 9, code u16 4 (NOT_FOUND), str "no such scan" */
+	e.req_id = 9;
+	e.u.error.code = MSG_ERR_NOT_FOUND;
+	e.u.error.text = "no such scan";
+	golden(&e, "02" "09000000" "0400" "0d000000" "6e6f2073756368207363616e00", "ERROR");
+	/* 0x13, req 3: state 3, "READY", homed 1, flags 5, fault 0, "", angle
+	 * -12345 mdeg (i32), progress 250 (u16), confirm 0, scan_id "" */
+	s.req_id = 3;
+	s.u.status.state = MSG_STATE_READY;
+	s.u.status.state_name = "READY";
+	s.u.status.homed = 1;
+	s.u.status.flags = 5;
+	s.u.status.fault_text = "";
+	s.u.status.angle_mdeg = -12345;
+	s.u.status.progress_permille = 250;
+	s.u.status.scan_id = "";
+	golden(&s, "13" "03000000" "03" "06000000" "524541445900" "01" "05000000" "0000"
+		   "01000000" "00" "c7cfffff" "fa00" "00" "01000000" "00", "STATUS");
+	hexbytes("13" "03000000" "03" "06000000" "524541445900" "01" "05000000" "0000"
+		 "01000000" "00" "c7cfffff" "fa00" "00" "01000000" "00", buf, &n);
+	assert_int_equal(msg_decode(buf, n, &d, NULL), 0);
+	assert_int_equal(d.u.status.angle_mdeg, -12345);
+	assert_string_equal(d.u.status.state_name, "READY");
+	/* the same bytes with the string's NUL missing are refused */
+	buf[15] = 'X';
+	assert_int_not_equal(msg_decode(buf, n, &d, NULL), 0);
+	printf("checked: decoded fields of the golden SCAN_READ and STATUS; a string "
+	       "without its NUL refused\n");
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -299,6 +383,7 @@ int main(void)
 		cmocka_unit_test(test_names_errors_dispatch),
 		cmocka_unit_test(test_table_hash_and_document),
 		cmocka_unit_test(test_scan_id_over_limit),
+		cmocka_unit_test(test_golden_bytes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
