@@ -18,6 +18,17 @@
 
 #define W 64
 #define H 48
+/* A broken capture fails a test within this many 200 ms read timeouts (10 s),
+ * not at the runner's 15-minute limit. */
+#define MAX_TIMEOUTS 50
+
+/* Counts one read timeout; fails the test once there were too many. */
+static void timeout_bound(int *timeouts, const char *loop)
+{
+	if (++*timeouts > MAX_TIMEOUTS)
+		fail_msg("%s: no slit in %d read timeouts of 200 ms: the capture stalled", loop,
+			 MAX_TIMEOUTS);
+}
 
 static struct emu_bed *bed;
 static struct emu_cam *cam;
@@ -108,12 +119,14 @@ static void stream_and_check(uint32_t fourcc, int tol)
 	assert_int_equal(cs.exposure_us, 2000);
 	t_start = now_ns();
 	assert_int_equal(capture_start(c, &eb), 0);
-	while (got < 20) {
+	for (int timeouts = 0; got < 20;) {
 		int rc = capture_read(c, &s, 200);
 		int64_t now = now_ns();
 
-		if (rc == -EAGAIN)
+		if (rc == -EAGAIN) {
+			timeout_bound(&timeouts, "20 slits");
 			continue;
+		}
 		assert_int_equal(rc, 0);
 		assert_int_equal(s.rows, H);
 		assert_int_equal(s.width, 2);
@@ -182,11 +195,13 @@ static void test_dropped_frames_counted(void **state)
 	assert_non_null(c);
 	atomic_store(&drop_every, 3);
 	assert_int_equal(capture_start(c, &eb), 0);
-	for (int got = 0; got < 12;) {
+	for (int got = 0, timeouts = 0; got < 12;) {
 		int rc = capture_read(c, &s, 200);
 
-		if (rc == -EAGAIN)
+		if (rc == -EAGAIN) {
+			timeout_bound(&timeouts, "12 slits with drops");
 			continue;
+		}
 		assert_int_equal(rc, 0);
 		if (got)
 			gaps += s.dropped;
@@ -230,10 +245,14 @@ static void test_unplug_is_enodev(void **state)
 	(void)state;
 	assert_non_null(c);
 	assert_int_equal(capture_start(c, &eb), 0);
-	while (got < 3) {
+	for (int timeouts = 0; got < 3;) {
 		rc = capture_read(c, &s, 200);
 		if (rc == 0)
 			got++;
+		else if (rc == -EAGAIN)
+			timeout_bound(&timeouts, "3 slits before the unplug");
+		else
+			fail_msg("capture_read before the unplug: %d", rc);
 	}
 	emu_cam_unplug(cam);
 	do
