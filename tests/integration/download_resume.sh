@@ -50,10 +50,13 @@ pass "download killed (SIGKILL) with $got of $bytes bytes in tex.ppm.part"
 
 "$B/scanfit" download "$id" --port "$PORT" --out "$T/tex.ppm" > "$T/d2.out" 2> "$T/d2.err"; rc=$?
 have=$(sha256sum "$T/tex.ppm" 2>/dev/null | cut -d' ' -f1)
-if [ $rc -eq 0 ] && grep -q "resumed" "$T/d2.err" "$T/d2.out"; then
-	pass "second run resumed: $(grep -h 'resumed' "$T/d2.err" "$T/d2.out" | head -1)"
+# Resumed by the bytes: from a verified checkpoint (every 8 MiB), so at
+# least 8 MiB and no more than was on disk at the kill.
+from=$(sed -n 's/.*resumed at \([0-9]*\) bytes.*/\1/p' "$T/d2.err" | head -1)
+if [ $rc -eq 0 ] && [ -n "$from" ] && [ "$from" -ge $((8 << 20)) ] && [ "$from" -le "$got" ]; then
+	pass "second run resumed at $from bytes (a checkpoint: >= 8 MiB, <= the $got on disk at the kill)"
 else
-	fail "second run (exit $rc) did not say it resumed: $(tr '\n' ' ' < "$T/d2.err")"
+	fail "second run (exit $rc) resumed at '${from:-nothing}' bytes (want 8 MiB .. $got): $(tr '\n' ' ' < "$T/d2.err")"
 fi
 [ "$have" = "$want" ] && pass "SHA-256 of the resumed texture = station's texture_sha256 ($have, $(stat -c %s "$T/tex.ppm") bytes)" \
 	|| fail "SHA-256 $have != station's $want"

@@ -20,10 +20,13 @@ emu_start confirm --storage "$T/store" --target stripes --max-speed 360 --home-s
 t0=$(date +%s.%N)
 "$B/scanfit" scan --port "$PORT" > "$T/a.out" 2> "$T/a.err"; rc=$?
 dt=$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }')
-if [ $rc -eq 5 ] && grep -qi "did not confirm" "$T/a.err"; then
-	pass "unconfirmed remote scan: exit 5 after $dt s (timeout 3 s): $(grep -i 'did not confirm' "$T/a.err" | head -1)"
+# The refusal comes when the configured 3 s are up: not before, and not
+# at some other timeout (connecting and the request take well under 5 s).
+in_time=$(awk -v d="$dt" 'BEGIN { print (d >= 3.0 && d <= 8.0) ? 1 : 0 }')
+if [ $rc -eq 5 ] && grep -qi "did not confirm" "$T/a.err" && [ "$in_time" = 1 ]; then
+	pass "unconfirmed remote scan: exit 5 after $dt s (timeout 3 s: 3.0 .. 8.0): $(grep -i 'did not confirm' "$T/a.err" | head -1)"
 else
-	fail "unconfirmed remote scan: exit $rc after $dt s: $(tr '\n' ' ' < "$T/a.err")"
+	fail "unconfirmed remote scan: exit $rc after $dt s (want 5 after 3.0 .. 8.0 s): $(tr '\n' ' ' < "$T/a.err")"
 fi
 n=$("$B/scanfit" list --port "$PORT" 2>/dev/null | grep -c 'Z-')
 [ "$n" -eq 0 ] && pass "no scan stored after the refusal ($n)" || fail "$n scans stored after the refusal"
