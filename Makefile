@@ -121,7 +121,7 @@ deps:
 
 ## test: build and run every test, normally and with ASan+UBSan, then the fuzzers briefly
 test: deps
-	@rm -f $(BUILDDIR)/test-results.txt
+	@rm -f $(BUILDDIR)/test-results.txt $(BUILDDIR)/test-results.txt.skips
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/san SAN=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/fuzzbuild FUZZ=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-fuzz

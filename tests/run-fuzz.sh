@@ -2,7 +2,8 @@
 # run-fuzz.sh - runs each libFuzzer target for a bounded time on a scratch
 # copy of its seed corpus (tests/fuzz/corpus/NAME), so the tree stays clean.
 # A crash, leak or timeout is a failure; its reproducer is kept in
-# $BUILDDIR/fuzz-artifacts/NAME/.
+# $BUILDDIR/fuzz-artifacts/NAME/. So is a run that executed no input (a
+# target that returns at once, or stats that are not there).
 #
 # usage: run-fuzz.sh --seconds S --results FILE -- NAME...
 set -u
@@ -26,8 +27,13 @@ for name in "$@"; do
 	if "$bin" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
 		-artifact_prefix="$art" "$work" > "$bd/fuzz-work/$name.log" 2>&1; then
 		runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$bd/fuzz-work/$name.log")
-		echo "PASS: fuzz_$name: ${runs:-?} inputs in ${secs}s, no crash, leak or timeout"
-		tp=$((tp + 1))
+		if [ -n "$runs" ] && [ "$runs" -gt 0 ] 2>/dev/null; then
+			echo "PASS: fuzz_$name: $runs inputs in ${secs}s, no crash, leak or timeout"
+			tp=$((tp + 1))
+		else
+			echo "FAIL: fuzz_$name ran '${runs:-no}' inputs: nothing was fuzzed"
+			tf=$((tf + 1))
+		fi
 	else
 		tail -40 "$bd/fuzz-work/$name.log"
 		echo "FAIL: fuzz_$name found a problem; reproducer in $art"

@@ -6,6 +6,9 @@
 # a shell test counts its "PASS:" / "FAIL:" / "SKIP:" lines. A program that
 # exits non-zero without reporting a failure (a crash, a sanitizer report)
 # counts as one failure, and so does one that reports no test at all.
+# Every skip must name its cause on a "SKIP: cause" line (cmocka programs
+# print it before skip()); a skip without one is a failure. The causes are
+# appended to FILE.skips ("label name: cause") for the closing summary.
 #
 # usage: run-tests.sh --label NAME --results FILE [--timeout S] -- PROG...
 set -u
@@ -40,7 +43,14 @@ for prog in "$@"; do
 		p=$(sed -n 's/^\[  PASSED  \] \([0-9]*\) test(s)\..*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')
 		f=$(sed -n 's/^\[  FAILED  \] \([0-9]*\) test(s), listed below.*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')
 		s=$(sed -n 's/^\[  SKIPPED \] \([0-9]*\) test(s), listed below.*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')
+		causes=$(grep -c '^SKIP:' "$log")
+		if [ "$s" -gt "$causes" ]; then
+			echo "FAIL: $name skipped $s test(s) but named $causes cause(s) (print \"SKIP: cause\" before skip())"
+			f=$((f + 1))
+		fi
 	fi
+	[ "$results" = /dev/null ] ||
+		grep '^SKIP:' "$log" | sed "s|^SKIP: *|$label $name: |" >> "$results.skips"
 	secs=$(( $(date +%s) - start ))
 	if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then
 		if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then

@@ -12,7 +12,7 @@ T=$(mktemp -d)
 . "$(dirname "$0")/../support/emu_station.sh"
 trap emu_cleanup EXIT
 for p in scanstation-emu scanstationd scanfit libemu-shim.so; do
-	[ -e "$B/$p" ] || { skip "$B/$p not built"; exit 0; }
+	[ -e "$B/$p" ] || { echo "FAIL: $B/$p not built (make builds it with the tests: a fault of this tree, not a skip)"; exit 1; }
 done
 command -v jq >/dev/null || { skip "jq not installed"; exit 0; }
 

@@ -8,7 +8,7 @@
 set -u
 B=${BUILDDIR:-build}
 EMU=$B/scanstation-emu
-if [ ! -x "$EMU" ]; then echo "SKIP: $EMU not built"; exit 0; fi
+if [ ! -x "$EMU" ]; then echo "FAIL: $EMU not built (a fault of this tree, not a skip)"; exit 1; fi
 T=$(mktemp -d /tmp/emu_link.XXXXXX)
 EPID=
 trap '[ -n "$EPID" ] && kill $EPID 2>/dev/null; wait 2>/dev/null; rm -rf "$T"' EXIT

@@ -25,8 +25,8 @@ D=$T/subject
 
 for p in tests/fit_truth tests/fit_eval scanfit; do
 	if [ ! -x "$B/$p" ]; then
-		echo "SKIP: $B/$p not built"
-		exit 0
+		echo "FAIL: $B/$p not built (make builds it with the tests: a fault of this tree, not a skip)"
+		exit 1
 	fi
 done
 

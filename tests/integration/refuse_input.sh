@@ -12,7 +12,7 @@ T=$(mktemp -d)
 trap emu_cleanup EXIT
 S=$B/scanfit
 G=/usr/share/matplotlib/mpl-data/sample_data/grace_hopper.jpg
-[ -x "$S" ] || { skip "$S not built"; exit 0; }
+[ -x "$S" ] || { echo "FAIL: $S not built (make builds it with the tests: a fault of this tree, not a skip)"; exit 1; }
 
 # expect CODE MESSAGE-REGEX DESCRIPTION -- command...
 expect() {
@@ -74,7 +74,7 @@ expect 2 "scan id \"A{20}...\" has 48 characters, at most 47" "scans delete with
 	"$S" scans delete "$ID48" --port /dev/null
 expect 2 "character 1 \('.'\) not allowed" "download ../x" -- "$S" download "../x" --port /dev/null
 for p in scanstation-emu scanstationd libemu-shim.so; do
-	[ -e "$B/$p" ] || { skip "emulator cases: $B/$p not built"; exit $FAILED; }
+	[ -e "$B/$p" ] || { echo "FAIL: emulator cases: $B/$p not built (a fault of this tree, not a skip)"; exit 1; }
 done
 emu_start ids --storage "$T/store" || { fail "emulator"; exit 1; }
 expect 5 "NOT_FOUND.*$ID47" "download with a 47-character id: sent whole, the station has none" -- \

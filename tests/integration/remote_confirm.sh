@@ -9,7 +9,7 @@ T=$(mktemp -d)
 . "$(dirname "$0")/../support/emu_station.sh"
 trap emu_cleanup EXIT
 for p in scanstation-emu scanstationd scanfit libemu-shim.so; do
-	[ -e "$B/$p" ] || { skip "$B/$p not built"; exit 0; }
+	[ -e "$B/$p" ] || { echo "FAIL: $B/$p not built (make builds it with the tests: a fault of this tree, not a skip)"; exit 1; }
 done
 
 emu_start confirm --storage "$T/store" --target stripes --max-speed 360 --home-speed 90 \

@@ -21,7 +21,7 @@ cleanup() {
 	rm -rf "$T"
 }
 trap cleanup EXIT
-[ -x "$B/scanfit" ] || { skip "$B/scanfit not built"; exit 0; }
+[ -x "$B/scanfit" ] || { echo "FAIL: $B/scanfit not built (a fault of this tree, not a skip)"; exit 1; }
 command -v jq >/dev/null || { skip "jq not installed"; exit 0; }
 MARK=ERASEMARK5521
 

@@ -10,7 +10,7 @@ trap 'rm -rf "$T"' EXIT
 
 pass() { echo "PASS: $*"; }
 fail() { echo "FAIL: $*"; }
-if [ ! -x "$D" ]; then echo "SKIP: $D not built"; exit 0; fi
+if [ ! -x "$D" ]; then echo "FAIL: $D not built (a fault of this tree, not a skip)"; exit 1; fi
 
 out=$("$D" --help); rc=$?
 if [ $rc -eq 0 ] && grep -q -- '--config FILE' <<<"$out" && grep -q -- '--log-level' <<<"$out" \

@@ -137,7 +137,7 @@ static void test_ict_annotations(void **state)
 
 	(void)state;
 	if (ict_path("generic_neutral_mesh.obj", path, sizeof(path))) {
-		printf("ICT-FaceKit data not found at %s\n", path);
+		printf("SKIP: ICT-FaceKit data not found at %s\n", path);
 		skip();
 	}
 	if (ict_load(&m, &a, &eb))

@@ -503,7 +503,7 @@ static void test_ict_head(void **state)
 	snprintf(ict, sizeof(ict), "%s/data/ict-facekit", sh ? sh : "../shared");
 	snprintf(path, sizeof(path), "%s/generic_neutral_mesh.obj", ict);
 	if (access(path, R_OK)) {
-		printf("skip: %s absent\n", path);
+		printf("SKIP: %s absent\n", path);
 		skip();
 	}
 	assert_int_equal(mesh_load(path, &m, &eb), 0);

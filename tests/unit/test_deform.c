@@ -323,7 +323,7 @@ static void test_ict_mouth_sweep(void **state)
 	memset(&x, 0, sizeof(x));
 	snprintf(path, sizeof(path), "%s/data/ict-facekit/landmarks68.json", shared);
 	if (mesh_io_read_file(path, 1 << 20, &buf, &len, NULL)) {
-		printf("skip: %s not present\n", path);
+		printf("SKIP: %s not present\n", path);
 		skip();
 		return;
 	}

@@ -207,7 +207,7 @@ static void validate(const char *glb, int *errors, int *warnings)
 	(void)dummy;
 	*errors = *warnings = -1;
 	if (find_validator(mod, sizeof(mod)) || system("node --version > /dev/null 2>&1")) {
-		printf("gltf-validator not installed (make deps puts it in $BUILDDIR/npm) or node missing\n");
+		printf("SKIP: gltf-validator not installed (make deps puts it in $BUILDDIR/npm) or node missing\n");
 		skip();
 	}
 	snprintf(js, sizeof(js), "%s.validate.js", glb);
@@ -295,7 +295,7 @@ static void test_ict_glb(void **state)
 	int errors, warnings;
 
 	if (ict_load(&m, NULL, &eb)) {
-		printf("ICT-FaceKit data not available: %s\n", eb.msg);
+		printf("SKIP: ICT-FaceKit data not available: %s\n", eb.msg);
 		skip();
 	}
 	snprintf(path, sizeof(path), "%s/ict.glb", f->dir);

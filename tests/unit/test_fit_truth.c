@@ -219,7 +219,7 @@ static void test_ict_subject(void **state)
 	(void)state;
 	rc = fit_truth_subject_ict(1, NULL, &a, &eb);
 	if (rc == -ENOENT) {
-		printf("SKIP reason: %s\n", eb.msg);
+		printf("SKIP: %s\n", eb.msg);
 		skip();
 	}
 	assert_int_equal(rc, 0);

@@ -25,15 +25,15 @@ static void test_grace_hopper(void **state)
 
 	(void)state;
 	if (strcmp(landmarks_backend(), "dlib")) {
-		printf("skip: built without dlib (backend %s)\n", landmarks_backend());
+		printf("SKIP: built without dlib (backend %s)\n", landmarks_backend());
 		skip();
 	}
 	if (landmarks_model_path(path, sizeof(path), &eb)) {
-		printf("skip: %s\n", eb.msg);
+		printf("SKIP: %s\n", eb.msg);
 		skip();
 	}
 	if (access(GRACE, R_OK)) {
-		printf("skip: %s missing (python-matplotlib-data)\n", GRACE);
+		printf("SKIP: %s missing (python-matplotlib-data)\n", GRACE);
 		skip();
 	}
 	assert_int_equal(image_load(GRACE, &img, &eb), 0);
@@ -105,8 +105,10 @@ static void test_bz2_cache(void **state)
 	int rc;
 
 	(void)state;
-	if (strcmp(landmarks_backend(), "dlib"))
+	if (strcmp(landmarks_backend(), "dlib")) {
+		printf("SKIP: built without dlib (backend %s)\n", landmarks_backend());
 		skip();
+	}
 	assert_non_null(mkdtemp(dir));
 	snprintf(cmd, sizeof(cmd), "echo not-a-model > %s/fake.dat && bzip2 %s/fake.dat", dir, dir);
 	assert_int_equal(system(cmd), 0);

@@ -31,7 +31,7 @@ static void test_ict_obj(void **state)
 
 	(void)state;
 	if (ict_path("generic_neutral_mesh.obj", path, sizeof(path))) {
-		printf("ICT-FaceKit data not found at %s\n", path);
+		printf("SKIP: ICT-FaceKit data not found at %s\n", path);
 		skip();
 	}
 	assert_int_equal(mesh_load(path, &m, &eb), 0);
@@ -66,7 +66,7 @@ static void test_ict_through_assimp(void **state)
 
 	(void)state;
 	if (ict_path("generic_neutral_mesh.obj", path, sizeof(path))) {
-		printf("ICT-FaceKit data not found at %s\n", path);
+		printf("SKIP: ICT-FaceKit data not found at %s\n", path);
 		skip();
 	}
 	assert_int_equal(mesh_obj_load(path, &a, &eb), 0);

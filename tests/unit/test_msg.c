@@ -225,10 +225,8 @@ static void test_table_hash_and_document(void **state)
 	assert_non_null(strstr(msg_table_text(), "0x3A SCAN_DATA REP U64 offset 0"));
 	printf("checked: table hash %016llx over %zu bytes of table text\n", (unsigned long long)h,
 	       strlen(msg_table_text()));
-	if (!f) {
-		skip();
-		return;
-	}
+	if (!f)	/* the tree's own file: missing is a failure, not a skip */
+		fail_msg("cannot open common/PROTOCOL.md (run from the top of the tree)");
 	while (fgets(line, sizeof(line), f)) {
 		unsigned code;
 		char name[64], cls[8];

@@ -188,10 +188,8 @@ static void test_files(void **state)
 	FILE *f = fopen("host/data/templates/mouth_open.json", "r");
 
 	(void)state;
-	if (!f) {
-		skip();
-		return;
-	}
+	if (!f)	/* the tree's own file: missing is a failure, not a skip */
+		fail_msg("cannot open host/data/templates/mouth_open.json (run from the top of the tree)");
 	fclose(f);
 	assert_int_equal(template_load("host/data/templates/mouth_open.json", TEMPLATE_MOUTH, &tp, &eb), 0);
 	assert_int_equal(tp.ncurves, 5);
