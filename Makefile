@@ -68,6 +68,7 @@ obj = $(patsubst %.c,$(OBJDIR)/%.o,$(patsubst %.cpp,$(OBJDIR)/%.o,$(1)))
 # Lists the fragments extend.
 PROGRAMS :=		# installed binaries in $(BUILDDIR)/
 TEST_PROGS :=		# test executables; run by tests/run-tests.sh
+BENCH_PROGS :=		# benchmark programs: built by make test so they cannot rot
 TEST_SCRIPTS :=		# shell tests (print PASS:/FAIL: lines)
 FUZZERS :=		# names; tests/fuzz/fuzz_NAME.c -> $(BUILDDIR)/fuzz/fuzz_NAME
 BENCHES :=		# names; each fragment defines bench-NAME
@@ -128,7 +129,7 @@ test: deps
 	@tests/summary.sh $(BUILDDIR)/test-results.txt
 
 RESULTS ?= $(abspath $(BUILDDIR))/test-results.txt
-test-normal: $(PROGRAMS) $(TEST_PROGS)
+test-normal: $(PROGRAMS) $(TEST_PROGS) $(BENCH_PROGS)
 	@mkdir -p $(BUILDDIR)
 	@BUILDDIR=$(abspath $(BUILDDIR)) SHARED_DIR=$(SHARED_DIR) SAN=$(SAN) \
 		tests/run-tests.sh --label "$(if $(filter 1,$(SAN)),asan+ubsan,normal)" --results $(RESULTS) \

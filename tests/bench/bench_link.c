@@ -260,7 +260,7 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	o.chunk = 1 << 20;
 	if (limit > 0) {	/* progress in small steps; give up soon once silenced */
 		o.chunk = 64 << 10;
-		o.request_timeout_ms = 5000;
+		o.stall_timeout_ms = 5000;
 		o.reconnect_timeout_ms = 3000;
 		o.max_reconnects = 4;
 	}

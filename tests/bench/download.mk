@@ -7,6 +7,7 @@
 
 BENCHES += download
 BENCH_DOWNLOAD := $(BUILDDIR)/bench/bench_download
+BENCH_PROGS += $(BENCH_DOWNLOAD)
 
 $(call obj,tests/bench/bench_download.c): EXTRA_CFLAGS += $(EMU_CFLAGS)
 

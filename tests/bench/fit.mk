@@ -3,6 +3,7 @@
 # `make bench-fit`, the fit's figures on 6+ subjects -> $(BUILDDIR)/bench/fit.json.
 
 BENCHES += fit
+BENCH_PROGS += $(BUILDDIR)/bench/bench_fit_time
 FIT_TOOLS := $(BUILDDIR)/tests/fit_truth $(BUILDDIR)/tests/fit_eval
 
 $(BUILDDIR)/tests/fit_truth: $(OBJDIR)/tests/bench/fit_truth_main.o $(TEST_HELPER_OBJS) $(ALL_LIBS)

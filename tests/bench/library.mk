@@ -4,6 +4,7 @@
 
 BENCHES += library
 BENCH_LIBRARY := $(BUILDDIR)/bench/bench_library
+BENCH_PROGS += $(BENCH_LIBRARY)
 LIBRARY_BENCH_MAX ?= 100000
 
 $(BENCH_LIBRARY): $(call obj,tests/bench/bench_library.c) $(ALL_LIBS)

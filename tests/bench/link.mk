@@ -9,6 +9,7 @@
 
 BENCHES += link
 BENCH_LINK := $(BUILDDIR)/bench/bench_link
+BENCH_PROGS += $(BENCH_LINK)
 
 $(BENCH_LINK): $(call obj,tests/bench/bench_link.c) $(TEST_HELPER_OBJS) $(ALL_LIBS)
 	@mkdir -p $(dir $@)

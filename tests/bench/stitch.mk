@@ -4,6 +4,7 @@
 
 BENCHES += stitch
 BENCH_STITCH := $(BUILDDIR)/bench/bench_stitch
+BENCH_PROGS += $(BENCH_STITCH)
 
 $(BENCH_STITCH): $(call obj,tests/bench/bench_stitch.c) $(LIBFW) $(LIBCOMMON)
 	@mkdir -p $(dir $@)

@@ -4,6 +4,7 @@
 # difference from scipy that no cocircular tie explains fails the run.
 
 BENCHES += texmap
+BENCH_PROGS += $(BUILDDIR)/bench/bench_texmap
 
 $(BUILDDIR)/bench/bench_texmap: $(OBJDIR)/tests/bench/bench_texmap.o $(ALL_LIBS)
 	@mkdir -p $(dir $@)
