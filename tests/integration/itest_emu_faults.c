@@ -127,6 +127,55 @@ static void test_stall(void **state)
 	emu_run_free(&r);
 }
 
+/* Lost steps, not a jam: the emulated driver loses every step faster than
+ * 45 deg/s (--miss-above-dps), so a scan at 60 deg/s turns the arm far less
+ * than the daemon counts. Its stall check (the home mark not crossed where
+ * the step count says, within motor.stall_tolerance_deg) must catch it
+ * within a revolution of the scan's start, stop the driver and store
+ * nothing; the emulator's own count of missed steps proves they were lost. */
+static void test_missed_steps(void **state)
+{
+	/* homing at 20 deg/s loses nothing; the button once it is done */
+	const char *args[] = { "--target", "stripes", "--max-speed", "60", "--button-at", "4.0",
+			       "--home-speed", "20", "--miss-above-dps", "45", NULL };
+	struct emu_run r;
+	char names[4][64];
+
+	(void)state;
+	need_programs();
+	assert_int_equal(emu_run_start(&r, NULL, args), 0);
+	bool faulted = emu_run_wait_log(&r, "-> fault (", 30);
+	emu_run_stop(&r);
+	dump_on_failure(&r, faulted);
+	assert_true(faulted);
+
+	char *rec = emu_read_text(r.record), *log = emu_read_text(r.log);
+	size_t pos = 0;
+	double t_button = 0, t_off = 0;
+	unsigned long long missed = 0;
+	const char *sum = rec ? strstr(rec, "summary ") : NULL;
+	char reason[160] = "";
+
+	assert_non_null(rec);
+	assert_true(emu_record_find(rec, &pos, "scan_button on", &t_button));
+	assert_true(emu_record_find(rec, &pos, "enable line=1 off", &t_off));
+	assert_non_null(sum);
+	assert_non_null(strstr(sum, "missed="));
+	sscanf(strstr(sum, "missed="), "missed=%llu", &missed);
+	sscanf(fault_line(log), "-> fault (%159[^)])", reason);
+	int nscans = emu_list_scans(r.store, names, 4);
+	printf("checked: %llu steps lost above 45 deg/s -> fault \"%s\" %.2f s after the button "
+	       "(<= one revolution at 60 deg/s + 2 s of start), driver off, %d scans stored (0)\n",
+	       missed, reason, t_off - t_button, nscans);
+	assert_true(missed > 100);
+	assert_true(strcasestr(reason, "stall") != NULL);
+	assert_true(t_off - t_button <= 360.0 / 60.0 + 2.0);
+	assert_int_equal(nscans, 0);
+	free(rec);
+	free(log);
+	emu_run_free(&r);
+}
+
 /* One microstep per full step (200 steps per revolution): a healthy
  * revolution is not taken for a stall at its closing home crossing. */
 static void test_full_steps_no_false_stall(void **state)
@@ -305,6 +354,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_estop_during_scan),
 		cmocka_unit_test(test_stall),
+		cmocka_unit_test(test_missed_steps),
 		cmocka_unit_test(test_full_steps_no_false_stall),
 		cmocka_unit_test(test_camera_unplug),
 		cmocka_unit_test(test_bad_config),
