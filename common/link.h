@@ -88,6 +88,7 @@ struct link_config {
 struct link_stats {
 	uint64_t frames_sent, frames_received;
 	uint64_t bytes_sent, bytes_received;		/* on the wire */
+	uint64_t writes;		/* transport writes that moved bytes */
 	uint64_t payload_sent, payload_received;	/* DATA payload, first copies */
 	uint64_t bad_crc;		/* header or payload CRC failed */
 	uint64_t bad_header, oversize, resyncs, garbage_bytes;

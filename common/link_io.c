@@ -100,6 +100,7 @@ static int do_write(struct link *l)
 			break;
 		l->out_off += (size_t)k;
 		l->st.bytes_sent += (uint64_t)k;
+		l->st.writes++;
 	}
 	if (l->out_off == l->out_len)
 		l->out_off = l->out_len = 0;

@@ -30,10 +30,12 @@ struct config_key {
 /* Station-only keys (PROTOCOL.md, CONFIG_SET): the host may read them but
  * only station.conf at the station sets them. why completes "it ...". */
 #define KINT_SO(s, n, f, lo, hi, d, why) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, why }
+#define KDBL_SO(s, n, f, lo, hi, d, why) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL, why }
 #define KSTR_SO(s, n, f, d, why) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, NULL, why }
 #define KBOOL_SO(s, n, f, d, why) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL, why }
 
 #define WHY_SAFETY "governs the arm's safety around the subject"
+#define WHY_MOTION "bounds how fast the arm moves around the subject's head"
 #define WHY_DEVICE "names a device or path: a wrong value leaves the station unreachable or broken"
 
 static const char *const pixfmt_choices[] = { "RGB3", "YUYV", NULL };
@@ -45,11 +47,12 @@ static const struct config_key config_keys[] = {
 	KINT("motor", "full_steps_per_rev", motor.full_steps_per_rev, 4, 100000, "200"),
 	KINT("motor", "microsteps", motor.microsteps, 1, 256, "16"),
 	KDBL("motor", "gear_ratio", motor.gear_ratio, 0.01, 1000, "1.0"),
-	KDBL("motor", "max_speed_dps", motor.max_speed_dps, 0.1, 720, "30.0"),
-	KDBL("motor", "accel_dps2", motor.accel_dps2, 0.1, 10000, "60.0"),
-	KDBL("motor", "home_speed_dps", motor.home_speed_dps, 0.1, 720, "10.0"),
+	KDBL_SO("motor", "max_speed_dps", motor.max_speed_dps, 0.1, 720, "30.0", WHY_MOTION),
+	KDBL_SO("motor", "accel_dps2", motor.accel_dps2, 0.1, 10000, "60.0", WHY_MOTION),
+	KDBL_SO("motor", "home_speed_dps", motor.home_speed_dps, 0.1, 720, "10.0", WHY_MOTION),
 	KDBL("motor", "home_offset_deg", motor.home_offset_deg, -360, 360, "0.0"),
-	KDBL("motor", "stall_tolerance_deg", motor.stall_tolerance_deg, 0.01, 45, "2.0"),
+	KDBL_SO("motor", "stall_tolerance_deg", motor.stall_tolerance_deg, 0.01, 45, "2.0",
+		WHY_SAFETY),
 	KINT("motor", "debounce_ms", motor.debounce_ms, 0, 100, "2"),
 	KBOOL("motor", "home_on_boot", motor.home_on_boot, "yes"),
 	KSTR_SO("camera", "device", camera.device, "/dev/video0", WHY_DEVICE),

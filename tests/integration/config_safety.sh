@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # config_safety.sh - the station's safety and reachability belong to the
 # station: through the real CLI against the emulated station, the host's
-# 'config set' of a station-only key (safety.*, devices, paths) is refused
+# 'config set' of a station-only key (safety.*, the arm's speed, acceleration
+# and stall tolerance, devices, paths) is refused
 # (exit 5, message naming the key), station.conf is unchanged and the
 # station behaves as before (a host scan still waits for the operator);
 # 'config get' marks the station-only keys; negative values are taken
@@ -26,7 +27,7 @@ sum0=$(sha256sum < "$CONF")
 # config get: every station-only key marked, no other.
 "$B/scanfit" config get --port "$PORT" > "$T/get.out" 2> "$T/get.err"; rc=$?
 marked=$(grep '# station-only$' "$T/get.out" | cut -d= -f1 | tr '\n' ' ')
-want="board.pinmap camera.device storage.dir link.device safety.allow_remote_start safety.confirm_timeout_s "
+want="board.pinmap motor.max_speed_dps motor.accel_dps2 motor.home_speed_dps motor.stall_tolerance_deg camera.device storage.dir link.device safety.allow_remote_start safety.confirm_timeout_s "
 if [ $rc -eq 0 ] && [ "$marked" = "$want" ] && [ "$(wc -l < "$T/get.out")" -gt 20 ]; then
 	pass "config get: exit 0, $(wc -l < "$T/get.out") keys, station-only marked: $marked"
 else
@@ -37,8 +38,8 @@ out=$("$B/scanfit" config get safety.allow_remote_start --port "$PORT" 2>&1); rc
 	&& pass "config get safety.allow_remote_start: '$out'" \
 	|| fail "config get safety.allow_remote_start: exit $rc '$out'"
 out=$("$B/scanfit" config get motor.max_speed_dps --port "$PORT" 2>&1); rc=$?
-[ $rc -eq 0 ] && [ "$out" = "motor.max_speed_dps=360" ] \
-	&& pass "config get motor.max_speed_dps (not station-only): '$out'" \
+[ $rc -eq 0 ] && [ "$out" = "motor.max_speed_dps=360  # station-only" ] \
+	&& pass "config get motor.max_speed_dps (station-only: it bounds the arm's speed): '$out'" \
 	|| fail "config get motor.max_speed_dps: exit $rc '$out'"
 
 # Each station-only key refused from the host, whatever the value.
@@ -57,7 +58,11 @@ refuse link.device /dev/null
 refuse camera.device /dev/null
 refuse storage.dir /etc
 refuse board.pinmap /etc/passwd
-[ "$(sha256sum < "$CONF")" = "$sum0" ] && pass "station.conf unchanged after 6 refused sets" \
+refuse motor.max_speed_dps 720
+refuse motor.accel_dps2 10000
+refuse motor.home_speed_dps 720
+refuse motor.stall_tolerance_deg 45
+[ "$(sha256sum < "$CONF")" = "$sum0" ] && pass "station.conf unchanged after 10 refused sets" \
 	|| fail "station.conf changed: $(diff <(echo) "$CONF" | head -5)"
 grep -q "refused (station-only)" "$T/safe.daemon.log" \
 	&& pass "the daemon logged the refusals ($(grep -c 'refused (station-only)' "$T/safe.daemon.log"))" \

@@ -191,9 +191,11 @@ static void test_remote_set_refuses_station_only_keys(void **state)
 {
 	static const char *const only[] = { "board.pinmap", "camera.device", "storage.dir",
 					    "link.device", "safety.allow_remote_start",
-					    "safety.confirm_timeout_s" };
+					    "safety.confirm_timeout_s", "motor.max_speed_dps",
+					    "motor.accel_dps2", "motor.home_speed_dps",
+					    "motor.stall_tolerance_deg" };
 	static const char *const value[] = { "/etc/passwd", "/dev/null", "/etc", "/dev/null",
-					     "yes", "3600" };
+					     "yes", "3600", "720", "10000", "720", "45" };
 	struct station_config cfg, before;
 	struct errbuf eb = { { 0 } };
 	char list[512];
@@ -218,13 +220,15 @@ static void test_remote_set_refuses_station_only_keys(void **state)
 	assert_int_equal(config_set_remote(&cfg, "no.such", "1", &eb), -ENOENT);
 	assert_int_equal(config_set_remote(&cfg, "motor.home_offset_deg", "-3.5", &eb), 0);
 	assert_true(cfg.motor.home_offset_deg == -3.5);
-	assert_int_equal(config_set_remote(&cfg, "motor.max_speed_dps", "9000", &eb), -EINVAL);
+	assert_int_equal(config_set_remote(&cfg, "motor.max_speed_dps", "9000", &eb), -EACCES);
+	assert_int_equal(config_set_remote(&cfg, "motor.home_offset_deg", "400", &eb), -EINVAL);
 	n = config_station_only_list(list, sizeof(list));
 	assert_int_equal(n, (int)strlen(list));
-	assert_string_equal(list, "board.pinmap camera.device storage.dir link.device "
-			    "safety.allow_remote_start safety.confirm_timeout_s");
+	assert_string_equal(list, "board.pinmap motor.max_speed_dps motor.accel_dps2 "
+			    "motor.home_speed_dps motor.stall_tolerance_deg camera.device storage.dir "
+			    "link.device safety.allow_remote_start safety.confirm_timeout_s");
 	assert_int_equal(config_station_only_list(list, 10), -ENOSPC);
-	printf("checked: 6 station-only keys refused from the host (-EACCES, message names "
+	printf("checked: 10 station-only keys refused from the host (-EACCES, message names "
 	       "the key, config unchanged), config_set still takes them; "
 	       "motor.home_offset_deg -3.5 accepted; list '%s'\n", "board.pinmap ... "
 	       "safety.confirm_timeout_s");
