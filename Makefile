@@ -70,6 +70,7 @@ obj = $(patsubst %.c,$(OBJDIR)/%.o,$(patsubst %.cpp,$(OBJDIR)/%.o,$(1)))
 # Lists the fragments extend.
 PROGRAMS :=		# installed binaries in $(BUILDDIR)/
 TEST_PROGS :=		# test executables; run by tests/run-tests.sh
+BENCH_PROGS :=		# benchmark programs: built by make test so they cannot rot
 TEST_SCRIPTS :=		# shell tests (print PASS:/FAIL: lines)
 FUZZERS :=		# names; tests/fuzz/fuzz_NAME.c -> $(BUILDDIR)/fuzz/fuzz_NAME
 BENCHES :=		# names; each fragment defines bench-NAME
@@ -140,7 +141,7 @@ deps:
 
 ## test: build and run every test, normally and with ASan+UBSan, then the fuzzers briefly
 test: deps
-	@rm -f $(BUILDDIR)/test-results.txt
+	@rm -f $(BUILDDIR)/test-results.txt $(BUILDDIR)/test-results.txt.skips
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/san SAN=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) ARCH=arm64 BUILDDIR=$(BUILDDIR)/arm64 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal
@@ -149,7 +150,7 @@ test: deps
 
 RESULTS ?= $(abspath $(BUILDDIR))/test-results.txt
 TEST_LABEL ?= $(if $(filter 1,$(SAN)),asan+ubsan,normal)
-test-normal: $(PROGRAMS) $(TEST_PROGS)
+test-normal: $(PROGRAMS) $(TEST_PROGS) $(BENCH_PROGS)
 	@mkdir -p $(BUILDDIR)
 	@BUILDDIR=$(abspath $(BUILDDIR)) SHARED_DIR=$(SHARED_DIR) SAN=$(SAN) TEST_RUNNER="$(TEST_RUNNER)" \
 		tests/run-tests.sh --label "$(TEST_LABEL)" --results $(RESULTS) \

@@ -11,9 +11,9 @@
 #include <unistd.h>
 #include <cmocka.h>
 
-#include "host/annot.h"
-#include "host/annot_derive.h"
-#include "host/mesh_io.h"
+#include "host/head/annot.h"
+#include "host/head/annot_derive.h"
+#include "host/mesh/mesh_io.h"
 #include "tests/support/ict.h"
 
 static void fill(struct annotations *a)
@@ -137,7 +137,7 @@ static void test_ict_annotations(void **state)
 
 	(void)state;
 	if (ict_path("generic_neutral_mesh.obj", path, sizeof(path))) {
-		printf("ICT-FaceKit data not found at %s\n", path);
+		printf("SKIP: ICT-FaceKit data not found at %s\n", path);
 		skip();
 	}
 	if (ict_load(&m, &a, &eb))
