@@ -11,6 +11,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "common/log.h"
 #include "common/transfer.h"
 #include "common/zchunk.h"
@@ -174,26 +175,13 @@ static int sidecar_load(const char *path, struct sidecar *s)
 
 static int sidecar_save(const char *path, const struct sidecar *s)
 {
-	char tmp[4200], buf[512];
-	int fd, n;
+	char buf[512];
+	int n;
 
-	snprintf(tmp, sizeof(tmp), "%s.tmp", path);
 	n = snprintf(buf, sizeof(buf),
 		     "{\"scan_id\":\"%s\",\"total\":%" PRIu64 ",\"sha256\":\"%s\",\"offset\":%" PRIu64 "}\n",
 		     s->scan_id, s->total, s->sha256, s->offset);
-	fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-	if (fd < 0)
-		return -errno;
-	if (write(fd, buf, (size_t)n) != n || fdatasync(fd) < 0) {
-		int e = errno ? errno : EIO;
-		close(fd);
-		unlink(tmp);
-		return -e;
-	}
-	close(fd);
-	if (rename(tmp, path) < 0)
-		return -errno;
-	return 0;
+	return atomic_file_save(path, buf, (size_t)n, 0644);
 }
 
 /* ---- host side ---- */
@@ -683,8 +671,8 @@ int transfer_download(struct link *l, const char *scan_id, const char *dest_path
 		goto out;
 	}
 	/* Still holding the lock on the .part: rename, then drop it. */
-	if (rename(d.part, dest_path) < 0) {
-		rc = dl_local_error(&d, -errno, dest_path);
+	if (rename(d.part, dest_path) < 0 || (rc = atomic_file_sync_dir_of(dest_path)) < 0) {
+		rc = dl_local_error(&d, rc < 0 ? rc : -errno, dest_path);
 		goto out;
 	}
 	unlink(d.side);

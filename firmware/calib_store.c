@@ -14,6 +14,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "common/log.h"
 
 #define CALIB_FILE_MAX (1 << 20)	/* longest calibration file accepted */
@@ -234,47 +235,18 @@ static char *calib_json(const struct calib_data *c)
 	return s;
 }
 
-/* temp + fsync + rename + fsync of the directory. */
+/* Replaces dir/name with text (common/atomic_file). */
 static int calib_write_atomic(const char *dir, const char *name, const char *text,
 			      struct errbuf *eb)
 {
-	char tmp[CONFIG_PATH_MAX + 96], path[CONFIG_PATH_MAX + 96];
-	size_t len = strlen(text), off = 0;
-	int fd, dfd, rc = 0;
+	char path[CONFIG_PATH_MAX + 96];
+	int rc;
 
-	snprintf(tmp, sizeof(tmp), "%s/.tmp-%s", dir, name);
 	snprintf(path, sizeof(path), "%s/%s", dir, name);
-	fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
-	if (fd < 0)
-		return errbuf_set(eb, -errno, "%s: %s", tmp, strerror(errno));
-	while (off < len) {
-		ssize_t w = write(fd, text + off, len - off);
-
-		if (w < 0 && errno == EINTR)
-			continue;
-		if (w <= 0) {
-			rc = errbuf_set(eb, w < 0 ? -errno : -EIO, "%s: %s", tmp,
-					strerror(w < 0 ? errno : EIO));
-			break;
-		}
-		off += (size_t)w;
-	}
-	if (rc == 0 && fsync(fd) != 0)
-		rc = errbuf_set(eb, -errno, "%s: fsync: %s", tmp, strerror(errno));
-	if (close(fd) != 0 && rc == 0)
-		rc = errbuf_set(eb, -errno, "%s: close: %s", tmp, strerror(errno));
-	if (rc == 0 && rename(tmp, path) != 0)
-		rc = errbuf_set(eb, -errno, "rename %s: %s", path, strerror(errno));
-	if (rc < 0) {
-		unlink(tmp);
-		return rc;
-	}
-	dfd = open(dir, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-	if (dfd < 0 || fsync(dfd) != 0)
-		rc = errbuf_set(eb, -errno, "%s: fsync: %s", dir, strerror(errno));
-	if (dfd >= 0)
-		close(dfd);
-	return rc;
+	rc = atomic_file_save(path, text, strlen(text), 0640);
+	if (rc)
+		return errbuf_set(eb, rc, "%s: %s: %s", path, atomic_file_step(), strerror(-rc));
+	return 0;
 }
 
 int calib_save(struct station *st, struct errbuf *eb)

@@ -1,11 +1,13 @@
 /* config_save.c - writes one changed key back into station.conf, keeping
- * every other line (comments included), atomically (temporary file in the
- * same directory, fsync, rename, fsync of the directory). */
+ * every other line (comments included), atomically (common/atomic_file:
+ * temporary file in the same directory, fsync, rename, fsync of the
+ * directory). */
 #include "firmware/config.h"
+
+#include "common/atomic_file.h"
 
 #include <errno.h>
 #include <fcntl.h>
-#include <libgen.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -71,37 +73,31 @@ static int config_line_key(const char *l, const char *end, const char *name)
 	return l < end && (*l == '=' || *l == ':');
 }
 
+/* Replaces path with a + b + c (common/atomic_file), keeping its mode. */
 static int config_write_atomic(const char *path, const char *a, size_t alen, const char *b,
 			       size_t blen, const char *c, size_t clen, struct errbuf *eb)
 {
-	char tmp[CONFIG_PATH_MAX + 16], dir[CONFIG_PATH_MAX];
+	struct atomic_file *af = atomic_file_begin(path, 0600);
 	struct stat sb;
-	int fd, dfd, rc = 0;
+	int rc = 0;
 
-	snprintf(tmp, sizeof(tmp), "%s.XXXXXX", path);
-	fd = mkstemp(tmp);
-	if (fd < 0)
+	if (!af)
 		return errbuf_set(eb, -errno, "%s: cannot create a temporary file: %s", path,
 				  strerror(errno));
-	if (stat(path, &sb) == 0 && fchmod(fd, sb.st_mode & 07777) < 0)
+	if (stat(path, &sb) == 0 && fchmod(atomic_file_fd(af), sb.st_mode & 07777) < 0)
 		rc = -errno;
-	if (rc || write(fd, a, alen) != (ssize_t)alen || write(fd, b, blen) != (ssize_t)blen ||
-	    write(fd, c, clen) != (ssize_t)clen || fsync(fd) < 0)
-		rc = -(errno ? errno : EIO);
-	if (close(fd) < 0 && !rc)
-		rc = -errno;
-	if (!rc && rename(tmp, path) < 0)
-		rc = -errno;
-	if (rc) {
-		unlink(tmp);
+	if (!rc)
+		rc = atomic_file_write(af, a, alen);
+	if (!rc)
+		rc = atomic_file_write(af, b, blen);
+	if (!rc)
+		rc = atomic_file_write(af, c, clen);
+	if (rc)
+		atomic_file_abort(af);
+	else
+		rc = atomic_file_commit(af);
+	if (rc)
 		return errbuf_set(eb, rc, "%s: cannot write: %s", path, strerror(-rc));
-	}
-	snprintf(dir, sizeof(dir), "%s", path);
-	dfd = open(dirname(dir), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-	if (dfd >= 0) {
-		fsync(dfd);
-		close(dfd);
-	}
 	return 0;
 }
 

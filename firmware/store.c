@@ -14,6 +14,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "common/log.h"
 #include "common/sha256.h"
 #include "common/version.h"
@@ -603,69 +604,44 @@ out:
 	return rc;
 }
 
-/* Writes all of buf to fd; -errno on failure. */
-static int store_write_all(int fd, const void *buf, size_t len)
-{
-	const uint8_t *p = buf;
-
-	while (len) {
-		ssize_t w = write(fd, p, len);
-
-		if (w < 0) {
-			if (errno == EINTR)
-				continue;
-			return -errno;
-		}
-		p += w;
-		len -= (size_t)w;
-	}
-	return 0;
-}
-
-/* Writes a file under a temporary name, fsyncs it and renames it to name,
- * then fsyncs the directory. The data is header + body; if hex is not NULL
- * the SHA-256 of what was written is put there. */
+/* Writes a file atomically (common/atomic_file: temporary name, fsync,
+ * rename to name, fsync of the directory). The data is header + body; if
+ * hex is not NULL the SHA-256 of what was written is put there. */
 static int store_write_file(struct store *s, const char *name, const void *header, size_t hlen,
 			    const uint8_t *body, size_t blen, char *hex, struct errbuf *eb)
 {
-	char tmp[SCANMETA_ID_MAX + 16];
 	struct sha256_ctx *ctx = NULL;
 	uint8_t digest[SHA256_BYTES];
-	int fd, rc;
+	struct atomic_file *af;
+	int rc;
 
-	snprintf(tmp, sizeof(tmp), "%s%s", STORE_TMP_PREFIX, name);
 	if (hex && !(ctx = sha256_new()))
 		return errbuf_set(eb, -ENOMEM, "store: out of memory");
-	fd = openat(s->dirfd, tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
-	if (fd < 0) {
-		rc = errbuf_set(eb, -errno, "store %s: cannot create %s: %s", s->dir, tmp,
-				strerror(errno));
+	af = atomic_file_begin_at(s->dirfd, name, 0640);
+	if (!af) {
+		rc = errbuf_set(eb, -errno, "store %s: cannot create a temporary file for %s: %s",
+				s->dir, name, strerror(errno));
 		sha256_free(ctx);
 		return rc;
 	}
-	rc = store_write_all(fd, header, hlen);
+	rc = atomic_file_write(af, header, hlen);
 	if (ctx)
 		sha256_update(ctx, header, hlen);
 	for (size_t off = 0; rc == 0 && off < blen; off += STORE_WRITE_CHUNK) {
 		size_t n = blen - off < STORE_WRITE_CHUNK ? blen - off : STORE_WRITE_CHUNK;
 
-		rc = store_write_all(fd, body + off, n);
+		rc = atomic_file_write(af, body + off, n);
 		if (ctx)
 			sha256_update(ctx, body + off, n);
 	}
-	if (rc == 0 && fsync(fd) != 0)
-		rc = -errno;
-	if (close(fd) != 0 && rc == 0)
-		rc = -errno;
-	if (rc == 0 && renameat(s->dirfd, tmp, s->dirfd, name) != 0)
-		rc = -errno;
-	if (rc == 0 && fsync(s->dirfd) != 0)
-		rc = -errno;
+	if (rc)
+		atomic_file_abort(af);
+	else
+		rc = atomic_file_commit(af);
 	if (rc) {
-		unlinkat(s->dirfd, tmp, 0);
 		sha256_free(ctx);
-		return errbuf_set(eb, rc, "store %s: writing %s failed: %s", s->dir, name,
-				  strerror(-rc));
+		return errbuf_set(eb, rc, "store %s: writing %s failed (%s): %s", s->dir, name,
+				  atomic_file_step(), strerror(-rc));
 	}
 	if (ctx) {
 		sha256_final(ctx, digest);

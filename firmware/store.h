@@ -1,8 +1,9 @@
 /* store.h - the station's scan store: one directory of scans, each a texture
  * (binary PPM, "<id>.ppm") plus its metadata JSON ("<id>.json").
  *
- * Atomicity: every file is written to a temporary name in the same directory
- * (".tmp-*"), fsync'ed and renamed into place, and the directory fsync'ed.
+ * Atomicity: every file is written through common/atomic_file (a temporary
+ * name ".tmp-*" in the same directory, fsync'ed, renamed into place, the
+ * directory fsync'ed).
  * The texture goes first, the metadata JSON last: the JSON is what makes a
  * scan listed, so a crash or power cut never leaves a torn or half-listed
  * scan. store_open removes leftover temporary files and any texture without
@@ -36,11 +37,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "common/atomic_file.h"
 #include "common/errbuf.h"
 #include "common/image.h"
 #include "common/scanmeta.h"
 
-#define STORE_TMP_PREFIX   ".tmp-"
+#define STORE_TMP_PREFIX   ATOMIC_FILE_TMP_PREFIX
 #define STORE_TEXTURE_EXT  ".ppm"
 #define STORE_META_EXT     ".json"
 

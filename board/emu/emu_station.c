@@ -27,6 +27,7 @@
 #include "board/emu/emu_scene.h"
 #include "board/emu/emu_station.h"
 #include "board/emu/emu_station_conf.h"
+#include "common/atomic_file.h"
 
 #define BUTTON_PRESS_NS 150000000	/* a press holds the button 150 ms */
 
@@ -395,17 +396,14 @@ static int mkdir_temp(char *buf, size_t len, const char *what, struct errbuf *eb
 
 static int write_text(const char *path, const char *text)
 {
-	char tmp[1024];
-	FILE *f;
+	char *line = NULL;
+	int n = asprintf(&line, "%s\n", text), rc;
 
-	snprintf(tmp, sizeof(tmp), "%s.tmp", path);
-	f = fopen(tmp, "w");
-	if (!f)
-		return -errno;
-	fprintf(f, "%s\n", text);
-	if (fclose(f) != 0)
-		return -errno;
-	return rename(tmp, path) < 0 ? -errno : 0;
+	if (n < 0)
+		return -ENOMEM;
+	rc = atomic_file_save(path, line, (size_t)n, 0644);
+	free(line);
+	return rc;
 }
 
 static int spawn_daemon(struct station *s, const char *conf, pid_t *pid, struct errbuf *eb)

@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "board/emu/emu_station_conf.h"
+#include "common/atomic_file.h"
 
 #define CONF_MAX 64
 
@@ -49,8 +50,10 @@ int emu_station_conf_write(const struct emu_station_config *c, const char *path,
 			   const char *link_device, const char *storage, struct errbuf *eb)
 {
 	struct conf cf = { .n = 0 };
-	char tmp[1024];
+	char *text = NULL;
+	size_t len = 0;
 	FILE *f;
+	int rc;
 
 	conf_put(&cf, "board", "pinmap", "%s", c->pinmap);
 	conf_put(&cf, "board", "id", "emu-station");
@@ -95,10 +98,9 @@ int emu_station_conf_write(const struct emu_station_config *c, const char *path,
 		if (conf_put(&cf, sec, key, "%s", eq + 1) < 0)
 			return errbuf_set(eb, -ENOSPC, "--set %s: too many keys", s);
 	}
-	snprintf(tmp, sizeof(tmp), "%s.tmp", path);
-	f = fopen(tmp, "w");
+	f = open_memstream(&text, &len);
 	if (!f)
-		return errbuf_set(eb, -errno, "%s: %s", tmp, strerror(errno));
+		return errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
 	fprintf(f, "; written by scanstation-emu\n");
 	for (unsigned i = 0; i < cf.n; i++) {
 		bool first = true;
@@ -112,13 +114,13 @@ int emu_station_conf_write(const struct emu_station_config *c, const char *path,
 			if (!strcmp(cf.kv[j].section, cf.kv[i].section))
 				fprintf(f, "%s = %s\n", cf.kv[j].key, cf.kv[j].value);
 	}
-	if (fflush(f) != 0 || fsync(fileno(f)) != 0) {
-		int e = errno;
-		fclose(f);
-		return errbuf_set(eb, -e, "%s: %s", tmp, strerror(e));
+	if (fclose(f) != 0) {
+		free(text);
+		return errbuf_set(eb, -ENOMEM, "%s: out of memory", path);
 	}
-	fclose(f);
-	if (rename(tmp, path) < 0)
-		return errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
+	rc = atomic_file_save(path, text, len, 0644);
+	free(text);
+	if (rc)
+		return errbuf_set(eb, rc, "%s: %s: %s", path, atomic_file_step(), strerror(-rc));
 	return 0;
 }
