@@ -215,9 +215,18 @@ int atomic_file_save(const char *path, const void *data, size_t len, mode_t mode
 
 int atomic_file_sync_dir_of(const char *path)
 {
-	struct atomic_file af = { .dirfd = AT_FDCWD, .name = (char *)path };
-	const char *slash = strrchr(path, '/');
+	struct atomic_file af = { .dirfd = AT_FDCWD };
+	size_t len = strlen(path);
+	char *slash;
+	int rc;
 
-	af.base = slash ? (size_t)(slash + 1 - path) : 0;
-	return atomic_file_sync_dir(&af);
+	while (len > 1 && path[len - 1] == '/')
+		len--;	/* "dir/sub/" is sub's entry in dir */
+	if (!(af.name = strndup(path, len)))
+		return -ENOMEM;
+	slash = strrchr(af.name, '/');
+	af.base = slash ? (size_t)(slash + 1 - af.name) : 0;
+	rc = atomic_file_sync_dir(&af);
+	free(af.name);
+	return rc;
 }

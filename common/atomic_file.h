@@ -57,8 +57,8 @@ int atomic_file_save(const char *path, const void *data, size_t len, mode_t mode
 /* Same, relative to dirfd. */
 int atomic_file_save_at(int dirfd, const char *name, const void *data, size_t len, mode_t mode);
 
-/* fsyncs the directory holding path (after a rename of one's own into it,
- * so that the new name is durable). 0 or -errno. */
+/* fsyncs the directory holding path (after a rename or mkdir of one's own
+ * there, so that the new name is durable). 0 or -errno. */
 int atomic_file_sync_dir_of(const char *path);
 
 #endif

@@ -258,8 +258,14 @@ int calib_save(struct station *st, struct errbuf *eb)
 
 	if (calib_dir(st, dir, sizeof(dir)) < 0)
 		return errbuf_set(eb, -ENAMETOOLONG, "calibration: storage path too long");
-	if (mkdir(dir, 0750) != 0 && errno != EEXIST)
+	if (mkdir(dir, 0750) == 0) {
+		/* the new directory's own entry must survive a power cut too */
+		rc = atomic_file_sync_dir_of(dir);
+		if (rc)
+			return errbuf_set(eb, rc, "%s: fsync of its parent: %s", dir, strerror(-rc));
+	} else if (errno != EEXIST) {
 		return errbuf_set(eb, -errno, "%s: %s", dir, strerror(errno));
+	}
 	c->version++;
 	c->time_unix = time(NULL);
 	text = calib_json(c);

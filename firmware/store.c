@@ -293,7 +293,16 @@ struct store *store_open(const char *dir, uint64_t limit_bytes, struct errbuf *e
 		errno = EINVAL;
 		return NULL;
 	}
-	if (mkdir(dir, 0750) != 0 && errno != EEXIST) {
+	if (mkdir(dir, 0750) == 0) {
+		/* the new directory's own entry must survive a power cut too */
+		rc = atomic_file_sync_dir_of(dir);
+		if (rc) {
+			errbuf_set(eb, rc, "store %s: created, but fsync of its parent failed: %s", dir,
+				   strerror(-rc));
+			errno = -rc;
+			return NULL;
+		}
+	} else if (errno != EEXIST) {
 		rc = errno;
 		errbuf_set(eb, -rc, "store %s: cannot create: %s", dir, strerror(rc));
 		errno = rc;
@@ -714,19 +723,16 @@ int store_save(struct store *s, struct scan_meta *meta, const struct image *img,
 	snprintf(js, sizeof(js), "%s%s", id, STORE_META_EXT);
 	rc = store_write_file(s, tex, header, hlen, img->pixels, blen, hex, eb);
 	if (rc)
-		goto out;
+		goto unwind;
 	memcpy(m.texture_sha256, hex, SHA256_HEX);
 	rc = scanmeta_to_json(&m, &json);
 	if (rc) {
 		errbuf_set(eb, rc, "store: out of memory");
-		unlinkat(s->dirfd, tex, 0);
-		goto out;
+		goto unwind;
 	}
 	rc = store_write_file(s, js, json, strlen(json), NULL, 0, NULL, eb);
-	if (rc) {
-		unlinkat(s->dirfd, tex, 0);
-		goto out;
-	}
+	if (rc)
+		goto unwind;
 
 	pthread_mutex_lock(&s->mu);
 	sc = store_insert(s, id);
@@ -750,7 +756,12 @@ int store_save(struct store *s, struct scan_meta *meta, const struct image *img,
 		snprintf(id_out, SCANMETA_ID_MAX, "%s", id);
 	free(json);
 	return rc;
-out:
+unwind:
+	/* A failed fsync of the directory leaves a file renamed into place: the
+	 * JSON goes first (unlists the scan), then the texture. */
+	unlinkat(s->dirfd, js, 0);
+	unlinkat(s->dirfd, tex, 0);
+	fsync(s->dirfd);
 	pthread_mutex_lock(&s->mu);
 	s->reserved -= need;
 	pthread_mutex_unlock(&s->mu);

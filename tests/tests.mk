@@ -48,3 +48,30 @@ $(BUILDDIR)/fuzz/fuzz_%: $(OBJDIR)/tests/fuzz/fuzz_%.o $(ALL_LIBS)
 FUZZERS += $(patsubst tests/fuzz/fuzz_%.c,%,$(wildcard tests/fuzz/fuzz_*.c))
 
 include $(wildcard tests/bench/*.mk)
+
+# tests/support/cutfs/: the power-cut file system (libfuse3) and the program
+# whose saves it cuts: cutfs_writer with the product's atomic-file helper,
+# cutfs_writer_skip with its test-only build that can skip one chosen fsync.
+CUTFS_DIR  := tests/support/cutfs
+CUTFS_HELPERS := $(BUILDDIR)/tests/cutfs $(BUILDDIR)/tests/cutfs_writer \
+	$(BUILDDIR)/tests/cutfs_writer_skip
+$(call obj,$(CUTFS_DIR)/cutfs.c): EXTRA_CFLAGS += $(call pkg_cflags,fuse3)
+$(OBJDIR)/$(CUTFS_DIR)/atomic_file_skip.o: common/atomic_file.c
+	@mkdir -p $(dir $@)
+	$(if $(Q),@echo "  CC      $@")
+	$(Q)$(CC) $(CPPFLAGS) $(CFLAGS) -DATOMIC_FILE_TEST_SKIP -c -o $@ $<
+
+$(BUILDDIR)/tests/cutfs: $(call obj,$(CUTFS_DIR)/cutfs.c)
+	@mkdir -p $(dir $@)
+	$(if $(Q),@echo "  LD      $@")
+	$(Q)$(CC) $(LDFLAGS) -o $@ $^ $(call pkg_libs,fuse3) $(LDLIBS)
+$(BUILDDIR)/tests/cutfs_writer: $(call obj,$(CUTFS_DIR)/cutfs_writer.c tests/support/cutfs_scan.c) $(LIBFW) $(LIBCOMMON)
+	@mkdir -p $(dir $@)
+	$(if $(Q),@echo "  LD      $@")
+	$(Q)$(CC) $(LDFLAGS) -o $@ $(link_inputs) $(FW_LIBS) $(COMMON_LIBS) $(LDLIBS)
+$(BUILDDIR)/tests/cutfs_writer_skip: $(call obj,$(CUTFS_DIR)/cutfs_writer.c tests/support/cutfs_scan.c) \
+		$(OBJDIR)/$(CUTFS_DIR)/atomic_file_skip.o $(LIBFW) $(LIBCOMMON)
+	@mkdir -p $(dir $@)
+	$(if $(Q),@echo "  LD      $@")
+	$(Q)$(CC) $(LDFLAGS) -o $@ $(link_inputs) $(FW_LIBS) $(COMMON_LIBS) $(LDLIBS)
+$(BUILDDIR)/tests/itest_cutfs: | $(CUTFS_HELPERS)
