@@ -192,7 +192,24 @@ static void test_camera_unplug(void **state)
 	emu_run_free(&r);
 }
 
-/* Runs the daemon with one bad setting; it must exit non-zero with a
+/* The daemon documents exit status 1 for a configuration, pin map or device
+ * it cannot use (scanstationd --help). The emulator exits with the daemon's
+ * status (128 + signal for a crash); its record says it was the daemon's. */
+#define DAEMON_EXIT_CONFIG 1
+
+static bool daemon_exited_with(const struct emu_run *r, int code)
+{
+	char want[48];
+	char *rec = emu_read_text(r->record);
+	bool ok;
+
+	snprintf(want, sizeof(want), "daemon exited status=%d", code);
+	ok = rec && strstr(rec, want);
+	free(rec);
+	return ok;
+}
+
+/* Runs the daemon with one bad setting; it must exit with status 1 and a
  * message containing every needle. */
 static void bad_setting(const char *what, const char *set, const char *const *needles)
 {
@@ -212,12 +229,15 @@ static void bad_setting(const char *what, const char *set, const char *const *ne
 	char line[200] = "";
 	if (err)
 		sscanf(err, "%199[^\n]", line);
-	printf("checked: %s: daemon exit status %d (non-zero), message \"%s\" names", what, st, line);
+	bool own = daemon_exited_with(&r, DAEMON_EXIT_CONFIG);
+	printf("checked: %s: exit status %d (%d, the daemon's own per the record: %s), message "
+	       "\"%s\" names", what, st, DAEMON_EXIT_CONFIG, own ? "yes" : "no", line);
 	for (int i = 0; needles[i]; i++)
 		printf(" \"%s\"", needles[i]);
 	printf(": %s\n", all ? "yes" : "no");
-	dump_on_failure(&r, all && st != 0);
-	assert_true(st != 0);
+	dump_on_failure(&r, all && st == DAEMON_EXIT_CONFIG && own);
+	assert_int_equal(st, DAEMON_EXIT_CONFIG);
+	assert_true(own);
 	assert_true(all);
 	free(log);
 	emu_run_free(&r);
@@ -261,11 +281,14 @@ static void test_bad_config(void **state)
 	snprintf(where, sizeof(where), "station.conf:%d", line);
 	char *log = emu_read_text(r.log);
 	bool named = log && strstr(log, where) && strstr(log, "microsteps") && strstr(log, "many");
-	printf("checked: bad value: exit status %d (non-zero), the message names %s, the key and "
-	       "the value: %s\n", st, where, named ? "yes" : "no");
-	dump_on_failure(&r, named && st != 0);
+	bool own = daemon_exited_with(&r, DAEMON_EXIT_CONFIG);
+	printf("checked: bad value: exit status %d (%d, the daemon's own per the record: %s), the "
+	       "message names %s, the key and the value: %s\n", st, DAEMON_EXIT_CONFIG,
+	       own ? "yes" : "no", where, named ? "yes" : "no");
+	dump_on_failure(&r, named && st == DAEMON_EXIT_CONFIG && own);
 	assert_true(line > 0);
-	assert_true(st != 0);
+	assert_int_equal(st, DAEMON_EXIT_CONFIG);
+	assert_true(own);
 	assert_true(named);
 	free(log);
 	emu_run_free(&r);

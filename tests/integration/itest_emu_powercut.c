@@ -1,7 +1,10 @@
-/* itest_emu_powercut.c - power cuts during scan stores: the real daemon on
- * the emulated station stores small scans back to back while it is killed
- * with SIGKILL at random moments; after a restart every listed scan must
- * verify by its SHA-256 and none may be torn. */
+/* itest_emu_powercut.c - the daemon killed during scan stores: the real
+ * daemon on the emulated station stores small scans back to back while it
+ * is killed with SIGKILL at random moments; after a restart every scan it
+ * logged as stored must be listed and verify by its SHA-256, and nothing
+ * listed may be torn. SIGKILL keeps the page cache, so this is a crash of
+ * the daemon, not of the power: losing what was not fsynced is tested on
+ * the cut file system (itest_cutfs). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -57,7 +60,8 @@ static void test_power_cuts(void **state)
 {
 	char prog[512], store[] = "/tmp/itest_emu_store_XXXXXX";
 	uint32_t rng = 12345;
-	int stores = 0, cycles = 0, kills_in_store = 0;
+	int stores = 0, cycles = 0, kills_in_store = 0, nreported = 0;
+	static char reported[MAX_CYCLES * 4][64];
 
 	(void)state;
 	if (!emu_run_program("scanstationd", prog, sizeof(prog)) ||
@@ -95,6 +99,12 @@ static void test_power_cuts(void **state)
 		int begun = count_in(log, "-> stitching");
 		kills_in_store += begun > s;
 		stores += begun;
+		/* what the daemon said it stored must survive */
+		for (const char *p = log; p && (p = strstr(p, "scan: stored ")); p++)
+			if (nreported < MAX_CYCLES * 4 &&
+			    sscanf(p + strlen("scan: stored "), "%63[A-Za-z0-9_-]",
+				   reported[nreported]) == 1)
+				nreported++;
 		free(log);
 		emu_run_free(&r);
 		cycles++;
@@ -158,11 +168,28 @@ static void test_power_cuts(void **state)
 	}
 	if (dir)
 		closedir(dir);
-	printf("checked: %d cycles with SIGKILL at random moments, %d scan stores begun (%d cuts "
-	       "inside a store); after restart %d scans listed, %d verify by SHA-256, %d torn (0), "
-	       "%d stray files (0)\n", cycles, stores, kills_in_store, n, ok, torn, strays);
+	/* every scan the daemon logged as stored is listed and verifies */
+	int lost = 0;
+	for (int k = 0; k < nreported; k++) {
+		bool found = false;
+
+		for (int i = 0; i < n && !found; i++)
+			found = !strcmp(names[i], reported[k]);
+		if (!found) {
+			lost++;
+			printf("scan %s was logged as stored and is not listed\n", reported[k]);
+		}
+	}
+	printf("checked: %d cycles with SIGKILL at random moments, %d scan stores begun, %d kills "
+	       "between the start of stitching and the stored scan (>= %d, half the cycles); "
+	       "%d scans logged as stored, after restart %d listed, %d of them lost (0), %d verify "
+	       "by SHA-256, %d torn (0), %d stray files (0)\n", cycles, stores, kills_in_store,
+	       cycles / 2, nreported, n, lost, ok, torn, strays);
 	assert_true(stores >= TARGET_STORES);
-	assert_true(n > 0);
+	assert_true(kills_in_store >= cycles / 2);
+	assert_true(nreported > 0);
+	assert_int_equal(lost, 0);
+	assert_true(n >= nreported);
 	assert_int_equal(torn, 0);
 	assert_int_equal(ok, n);
 	assert_int_equal(strays, 0);
