@@ -230,3 +230,27 @@ int atomic_file_sync_dir_of(const char *path)
 	free(af.name);
 	return rc;
 }
+
+int atomic_file_commit_named(const char *tmp, const char *path)
+{
+	int fd = open(tmp, O_RDONLY | O_CLOEXEC), rc = 0;
+
+	if (fd < 0) {
+		rc = atomic_file_fail("open", -errno);
+		unlink(tmp);
+		return rc;
+	}
+	if (fsync(fd) != 0)
+		rc = atomic_file_fail("fsync", -errno);
+	close(fd);
+	if (rc == 0 && rename(tmp, path) != 0)
+		rc = atomic_file_fail("rename", -errno);
+	if (rc) {
+		unlink(tmp);
+		return rc;
+	}
+	rc = atomic_file_sync_dir_of(path);
+	if (rc)
+		atomic_file_fail("fsync of the directory", rc);
+	return rc;
+}

@@ -57,6 +57,12 @@ int atomic_file_save(const char *path, const void *data, size_t len, mode_t mode
 /* Same, relative to dirfd. */
 int atomic_file_save_at(int dirfd, const char *name, const void *data, size_t len, mode_t mode);
 
+/* For a temporary file that something else wrote by name (a library that
+ * takes a path, not a descriptor), in the same directory as path: fsync it,
+ * rename it over path, fsync the directory; on failure the temporary file is
+ * removed. 0 or -errno (atomic_file_step says which step). */
+int atomic_file_commit_named(const char *tmp, const char *path);
+
 /* fsyncs the directory holding path (after a rename or mkdir of one's own
  * there, so that the new name is durable). 0 or -errno. */
 int atomic_file_sync_dir_of(const char *path);

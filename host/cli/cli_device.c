@@ -18,6 +18,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "common/image.h"
 #include "common/log.h"
 #include "common/msg.h"
@@ -1004,31 +1005,13 @@ static bool has_ext(const char *path, const char *ext)
 	return n > e && strcasecmp(path + n - e, ext) == 0;
 }
 
-/* Writes text to path atomically (temp file + rename). */
+/* Writes text to path atomically (common/atomic_file). */
 static int write_text_file(const char *path, const char *text, struct errbuf *eb)
 {
-	char tmp[4200];
-	FILE *f;
+	int rc = atomic_file_save(path, text, strlen(text), 0644);
 
-	snprintf(tmp, sizeof(tmp), "%s.tmp", path);
-	f = fopen(tmp, "we");
-	if (!f)
-		return errbuf_set(eb, -errno, "%s: %s", tmp, strerror(errno));
-	if (fputs(text, f) < 0 || fflush(f) != 0 || fsync(fileno(f)) != 0) {
-		int e = errno;
-
-		fclose(f);
-		unlink(tmp);
-		return errbuf_set(eb, -e, "%s: %s", tmp, strerror(e));
-	}
-	if (fclose(f) != 0) {
-		int e = errno;
-
-		unlink(tmp);
-		return errbuf_set(eb, -e, "%s: %s", tmp, strerror(e));
-	}
-	if (rename(tmp, path) != 0)
-		return errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
+	if (rc)
+		return errbuf_set(eb, rc, "%s: %s: %s", path, atomic_file_step(), strerror(-rc));
 	return 0;
 }
 

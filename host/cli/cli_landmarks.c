@@ -7,6 +7,7 @@
 
 #include <cjson/cJSON.h>
 
+#include "common/atomic_file.h"
 #include "host/cli/cli.h"
 #include "host/landmarks/landmarks.h"
 #include "host/session/session.h"
@@ -57,26 +58,19 @@ static char *landmarks_json(const char *tex, const struct image *img,
 
 static int landmarks_write(const char *path, const char *txt)
 {
-	char tmp[4096];
-	FILE *f;
+	struct atomic_file *af = atomic_file_begin(path, 0644);
+	int rc;
 
-	if (snprintf(tmp, sizeof(tmp), "%s.tmp", path) >= (int)sizeof(tmp))
-		return -ENAMETOOLONG;
-	f = fopen(tmp, "w");
-	if (!f)
+	if (!af)
 		return -errno;
-	if (fputs(txt, f) < 0 || fputc('\n', f) < 0 || fflush(f)) {
-		int e = errno ? -errno : -EIO;
-		fclose(f);
-		remove(tmp);
-		return e;
+	rc = atomic_file_write(af, txt, strlen(txt));
+	if (!rc)
+		rc = atomic_file_write(af, "\n", 1);
+	if (rc) {
+		atomic_file_abort(af);
+		return rc;
 	}
-	if (fclose(f) || rename(tmp, path)) {
-		int e = -errno;
-		remove(tmp);
-		return e;
-	}
-	return 0;
+	return atomic_file_commit(af);
 }
 
 static int landmarks_run(int argc, char **argv)

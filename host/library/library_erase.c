@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "host/library/library_priv.h"
 #include "host/library/library_store.h"
 
@@ -206,36 +207,35 @@ int library_gc(struct library *lib, int64_t min_age_s, int *removed, uint64_t *b
 
 int library_file_copy(struct library *lib, const char *hash, const char *dest, struct errbuf *eb)
 {
-	char src[4096], part[4200], buf[1 << 16];
-	FILE *in, *out;
+	char src[4096], buf[1 << 16];
+	struct atomic_file *af;
+	FILE *in;
 	size_t n;
-	int rc;
+	int rc = 0;
 
 	store_path(lib->store, hash, src, sizeof(src));
 	in = fopen(src, "rb");
 	if (!in)
 		return errbuf_set(eb, -errno, "stored file %s: %s", hash, strerror(errno));
-	/* through DEST.part and a rename, so that nobody sees half a file */
-	snprintf(part, sizeof(part), "%s.part", dest);
-	out = fopen(part, "wb");
-	if (!out) {
-		rc = errbuf_set(eb, -errno, "%s: %s", part, strerror(errno));
+	/* through a temporary file and a rename (common/atomic_file), so that
+	 * nobody sees half a file, not even after a power cut */
+	af = atomic_file_begin(dest, 0644);
+	if (!af) {
+		rc = errbuf_set(eb, -errno, "%s: cannot create a temporary file: %s", dest,
+				strerror(errno));
 		fclose(in);
 		return rc;
 	}
-	while ((n = fread(buf, 1, sizeof(buf), in)) > 0)
-		if (fwrite(buf, 1, n, out) != n)
-			break;
-	rc = ferror(in) || ferror(out);
+	while (rc == 0 && (n = fread(buf, 1, sizeof(buf), in)) > 0)
+		rc = atomic_file_write(af, buf, n);
+	if (rc == 0 && ferror(in))
+		rc = -EIO;
 	fclose(in);
-	if (fclose(out) != 0 || rc) {
-		unlink(part);
-		return errbuf_set(eb, -EIO, "%s: write failed", dest);
-	}
-	if (rename(part, dest) < 0) {
-		rc = errbuf_set(eb, -errno, "%s: %s", dest, strerror(errno));
-		unlink(part);
-		return rc;
-	}
+	if (rc)
+		atomic_file_abort(af);
+	else
+		rc = atomic_file_commit(af);
+	if (rc)
+		return errbuf_set(eb, rc, "%s: write failed: %s", dest, strerror(-rc));
 	return 0;
 }

@@ -9,6 +9,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "host/library/library_store.h"
 
 #define STORE_TMP        "tmp"
@@ -25,23 +26,15 @@ static int mkdir_p(const char *dir)
 	for (char *p = buf + 1; *p; p++)
 		if (*p == '/') {
 			*p = '\0';
-			if (mkdir(buf, 0700) < 0 && errno != EEXIST)
+			if (mkdir(buf, 0700) == 0)
+				atomic_file_sync_dir_of(buf);	/* its entry in the parent */
+			else if (errno != EEXIST)
 				return -errno;
 			*p = '/';
 		}
-	if (mkdir(buf, 0700) < 0 && errno != EEXIST)
-		return -errno;
-	return 0;
-}
-
-static void fsync_dir(const char *dir)
-{
-	int fd = open(dir, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-
-	if (fd >= 0) {
-		fsync(fd);
-		close(fd);
-	}
+	if (mkdir(buf, 0700) == 0)
+		return atomic_file_sync_dir_of(buf);
+	return errno == EEXIST ? 0 : -errno;
 }
 
 int store_init(const char *dir, struct errbuf *eb)
@@ -126,7 +119,13 @@ int store_put(const char *dir, const char *src, const char *expect, char hash[SH
 	close(out);
 	out = -1;
 	snprintf(sub, sizeof(sub), "%s/%.2s", dir, hash);
-	if (mkdir(sub, 0700) < 0 && errno != EEXIST) {
+	if (mkdir(sub, 0700) == 0) {
+		/* the new fan-out directory's entry must be durable too */
+		if ((rc = atomic_file_sync_dir_of(sub)) < 0) {
+			rc = errbuf_set(eb, rc, "%s: fsync of its parent: %s", sub, strerror(-rc));
+			goto err_out;
+		}
+	} else if (errno != EEXIST) {
 		rc = errbuf_set(eb, -errno, "%s: %s", sub, strerror(errno));
 		goto err_out;
 	}
@@ -135,7 +134,7 @@ int store_put(const char *dir, const char *src, const char *expect, char hash[SH
 		rc = errbuf_set(eb, -errno, "%s: %s", dst, strerror(errno));
 		goto err_out;
 	}
-	fsync_dir(sub);
+	atomic_file_sync_dir_of(dst);	/* the new entry in sub */
 	close(in);
 	*bytes = total;
 	return 0;

@@ -9,48 +9,26 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "host/mesh/mesh_io.h"
 
 int export_write_atomic(const char *path, const void *data, size_t len, struct errbuf *eb)
 {
-	size_t pl = strlen(path), off = 0;
-	char *tmp = malloc(pl + 16);
-	int fd, rc = 0;
+	struct atomic_file *af = atomic_file_begin(path, 0644);
+	int rc;
 
-	if (!tmp)
-		return -ENOMEM;
-	memcpy(tmp, path, pl);
-	memcpy(tmp + pl, ".tmpXXXXXX", 11);
-	fd = mkostemp(tmp, O_CLOEXEC);
-	if (fd < 0) {
-		rc = errbuf_set(eb, -errno, "%s: cannot create: %s", path, strerror(errno));
-		free(tmp);
-		return rc;
-	}
-	while (off < len) {
-		ssize_t n = write(fd, (const char *)data + off, len - off);
-
-		if (n < 0 && errno == EINTR)
-			continue;
-		if (n <= 0) {
-			rc = errbuf_set(eb, n < 0 ? -errno : -EIO, "%s: write failed: %s", path,
-					strerror(n < 0 ? errno : EIO));
-			break;
-		}
-		off += (size_t)n;
-	}
-	if (!rc && fchmod(fd, 0644))
-		rc = errbuf_set(eb, -errno, "%s: chmod failed: %s", path, strerror(errno));
-	if (!rc && fsync(fd))
-		rc = errbuf_set(eb, -errno, "%s: fsync failed: %s", path, strerror(errno));
-	if (close(fd) && !rc)
-		rc = errbuf_set(eb, -errno, "%s: close failed: %s", path, strerror(errno));
-	if (!rc && rename(tmp, path))
-		rc = errbuf_set(eb, -errno, "%s: rename failed: %s", path, strerror(errno));
+	if (!af)
+		return errbuf_set(eb, -errno, "%s: cannot create: %s", path, strerror(errno));
+	/* 0644 whatever the umask, as before */
+	rc = fchmod(atomic_file_fd(af), 0644) ? -errno : atomic_file_write(af, data, len);
 	if (rc)
-		unlink(tmp);
-	free(tmp);
-	return rc;
+		atomic_file_abort(af);
+	else
+		rc = atomic_file_commit(af);
+	if (rc)
+		return errbuf_set(eb, rc, "%s: %s failed: %s", path, atomic_file_step(),
+				  strerror(-rc));
+	return 0;
 }
 
 int export_sibling_path(const char *path, const char *suffix, char *out, size_t outsz)

@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/atomic_file.h"
 #include "host/render/export.h"
 
 #define EXPORT_MATERIAL "scanfit_skin"
@@ -23,10 +24,9 @@ static int save_texture(const char *path, const struct image *tex, char *png, si
 		remove(tmp);
 		return rc;
 	}
-	if (rename(tmp, png)) {
-		rc = errbuf_set(eb, -errno, "%s: rename failed: %s", png, strerror(errno));
-		remove(tmp);
-	}
+	/* written by name by the image writer: fsync, rename, fsync the directory */
+	if ((rc = atomic_file_commit_named(tmp, png)))
+		rc = errbuf_set(eb, rc, "%s: %s failed: %s", png, atomic_file_step(), strerror(-rc));
 	return rc;
 }
 

@@ -11,6 +11,7 @@
 
 #include <cjson/cJSON.h>
 
+#include "common/atomic_file.h"
 #include "host/session/session.h"
 #include "host/fit/template.h"
 #include "host/session/undo.h"
@@ -211,44 +212,29 @@ int session_to_json(const struct session *s, char **out, struct errbuf *eb)
 
 int session_save(const struct session *s, const char *path, struct errbuf *eb)
 {
-	char *json = NULL, tmp[PATH_MAX];
-	size_t len, off = 0;
-	int fd, rc;
+	struct atomic_file *af;
+	char *json = NULL;
+	int rc;
 
-	if (snprintf(tmp, sizeof(tmp), "%s.tmpXXXXXX", path) >= (int)sizeof(tmp))
-		return errbuf_set(eb, -ENAMETOOLONG, "%s: path too long", path);
 	rc = session_to_json(s, &json, eb);
 	if (rc)
 		return rc;
-	len = strlen(json);
-	fd = mkstemp(tmp);
-	if (fd < 0) {
+	af = atomic_file_begin(path, 0644);
+	if (!af) {
 		rc = -errno;
 		free(json);
 		return errbuf_set(eb, rc, "%s: cannot create a temporary file: %s", path,
 				  strerror(-rc));
 	}
-	while (off < len) {
-		ssize_t w = write(fd, json + off, len - off);
-		if (w < 0 && errno == EINTR)
-			continue;
-		if (w <= 0) {
-			rc = w < 0 ? -errno : -EIO;
-			break;
-		}
-		off += (size_t)w;
-	}
+	/* 0644 whatever the umask, as before */
+	rc = fchmod(atomic_file_fd(af), 0644) ? -errno : atomic_file_write(af, json, strlen(json));
 	free(json);
-	if (!rc && (fchmod(fd, 0644) || fsync(fd)))
-		rc = -errno;
-	if (close(fd) && !rc)
-		rc = -errno;
-	if (!rc && rename(tmp, path))
-		rc = -errno;
-	if (rc) {
-		unlink(tmp);
+	if (rc)
+		atomic_file_abort(af);
+	else
+		rc = atomic_file_commit(af);
+	if (rc)
 		return errbuf_set(eb, rc, "%s: cannot write: %s", path, strerror(-rc));
-	}
 	return 0;
 }
 

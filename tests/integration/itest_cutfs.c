@@ -749,6 +749,7 @@ static void test_store_faults(void **state)
 	assert_int_equal(store_save(s, &m, &img, NULL, &eb), 0);
 	/* ENOSPC after 4000 bytes: inside the texture */
 	assert_int_equal(ctl("enospc-after 4000"), 0);
+	free(img.pixels);
 	assert_int_equal(cutfs_scan_make(2, &m, &img), 0);
 	int rc = store_save(s, &m, &img, NULL, &eb);
 	printf("checked: ENOSPC inside the texture: store_save %d (%s) \"%s\"\n", rc,
@@ -792,14 +793,15 @@ static void test_store_faults(void **state)
 static void test_calib_config_faults(void **state)
 {
 	char dir[128], conf[160], text[256], got[256];
-	struct station *st = calloc(1, sizeof(*st));
+	struct station *st;
 	struct errbuf eb = { "" };
 	int fd, rc;
 	ssize_t k;
 
 	(void)state;
-	assert_non_null(st);
 	need_fs();
+	st = calloc(1, sizeof(*st));
+	assert_non_null(st);
 	fresh_dir("faults-cal", dir, sizeof(dir));
 	config_defaults(&st->cfg);
 	snprintf(st->cfg.storage.dir, sizeof(st->cfg.storage.dir), "%s", dir);
