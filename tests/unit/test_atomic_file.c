@@ -158,6 +158,32 @@ static void test_relative_to_dirfd(void **state)
 	       "there; a missing directory gives ENOENT, an empty name EINVAL\n");
 }
 
+static void test_commit_named(void **state)
+{
+	char tmp[128], path[128], got[64];
+	FILE *f;
+
+	(void)state;
+	/* a file some library wrote by name */
+	snprintf(tmp, sizeof(tmp), "%s/.tmp-tex.png", dir);
+	snprintf(path, sizeof(path), "%s/tex.png", dir);
+	f = fopen(tmp, "w");
+	assert_non_null(f);
+	fputs("png", f);
+	fclose(f);
+	assert_int_equal(atomic_file_commit_named(tmp, path), 0);
+	read_file(path, got, sizeof(got));
+	assert_string_equal(got, "png");
+	assert_int_equal(access(tmp, F_OK), -1);
+	/* a missing temporary file: an error at "open", the target kept */
+	assert_int_equal(atomic_file_commit_named(tmp, path), -ENOENT);
+	assert_string_equal(atomic_file_step(), "open");
+	read_file(path, got, sizeof(got));
+	assert_string_equal(got, "png");
+	printf("checked: a file written by name is renamed into place; a missing one gives ENOENT "
+	       "at \"open\" and leaves the target as it was\n");
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -165,6 +191,7 @@ int main(void)
 		cmocka_unit_test(test_abort_keeps_old),
 		cmocka_unit_test(test_failed_rename),
 		cmocka_unit_test(test_relative_to_dirfd),
+		cmocka_unit_test(test_commit_named),
 	};
 
 	return cmocka_run_group_tests(tests, setup, teardown);
