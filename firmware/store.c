@@ -599,12 +599,16 @@ int store_delete(struct store *s, const char *id, struct errbuf *eb)
 				strerror(errno));
 		goto out;
 	}
-	fsync(s->dirfd);
+	/* Only a durable unlink is a deletion: report a failed fsync (the scan
+	 * is unlisted now but might be back after a power cut). */
+	if (fsync(s->dirfd) != 0)
+		rc = errbuf_set(eb, -errno, "store %s: scan %s unlisted, but the deletion is not "
+				"known to be durable: fsync: %s", s->dir, id, strerror(errno));
 	snprintf(name, sizeof(name), "%s%s", id, STORE_TEXTURE_EXT);
 	if (unlinkat(s->dirfd, name, 0) != 0 && errno != ENOENT)
 		log_warn("store %s: cannot delete %s: %s (removed at next open)", s->dir, name,
 			 strerror(errno));
-	fsync(s->dirfd);
+	fsync(s->dirfd);	/* an orphan texture is removed at the next open anyway */
 	s->used -= sc->json_bytes + sc->texture_bytes;
 	memmove(sc, sc + 1, (size_t)(&s->scans[s->n] - (sc + 1)) * sizeof(*sc));
 	s->n--;

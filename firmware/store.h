@@ -103,8 +103,10 @@ int store_texture_path(struct store *s, const char *id, char *buf, size_t len,
 int store_meta_path(struct store *s, const char *id, char *buf, size_t len,
 		    struct errbuf *eb);
 
-/* Deletes a scan (ok or damaged): the JSON first (unlists it), then the
- * texture. -EINVAL bad id, -ENOENT unknown. */
+/* Deletes a scan (ok or damaged): the JSON first (unlists it), fsync of the
+ * directory, then the texture. -EINVAL bad id, -ENOENT unknown, -EIO (or
+ * another -errno) if that fsync failed: the scan is unlisted but its
+ * deletion may not survive a power cut. */
 int store_delete(struct store *s, const char *id, struct errbuf *eb);
 
 /* Bytes used by the store's scans and the configured limit. */

@@ -206,6 +206,7 @@ static void fresh_dir(const char *name, char *out, size_t len)
 struct run {
 	char lines[MAX_REPORTS][64];
 	int n;
+	int reports;	/* lines that report a save done (not "deleting") */
 	int status;
 };
 
@@ -272,8 +273,9 @@ static void run_writer(const char *const *args, const char *skip_spec, long kill
 
 /* ---- workloads: what the writer saves and what must be found after ---- */
 
-enum workload { W_STORE, W_CALIB, W_CONFIG };
-static const char *const workload_names[] = { "scan store", "calibration", "configuration" };
+enum workload { W_STORE, W_CALIB, W_CONFIG, W_DELETE };
+static const char *const workload_names[] = { "scan store", "calibration", "configuration",
+					      "scan deletion" };
 
 struct world {
 	enum workload w;
@@ -286,6 +288,10 @@ struct world {
 	unsigned calib_max;	/* W_CALIB: highest version reported */
 	int conf_reported;	/* W_CONFIG: last value reported */
 	int conf_next;		/* first value of the next run */
+	/* W_DELETE: what was reported deleted, and what the writer began to
+	 * delete (either may be gone), over all rounds */
+	char (*gone)[SCANMETA_ID_MAX], (*tried)[SCANMETA_ID_MAX];
+	int ngone, ntried;
 };
 
 static const char conf_head[] = "; station.conf on cutfs\n[motor]\nmax_speed_dps = ";
@@ -297,10 +303,14 @@ static void world_init(struct world *wd, enum workload w)
 	wd->w = w;
 	wd->seed = 1;
 	wd->ids = calloc(MAX_REPORTS, sizeof(*wd->ids));
+	wd->gone = calloc(MAX_REPORTS, sizeof(*wd->gone));
+	wd->tried = calloc(MAX_REPORTS, sizeof(*wd->tried));
 	assert_non_null(wd->ids);
-	fresh_dir(w == W_STORE ? "store" : w == W_CALIB ? "calib" : "conf", wd->dir,
-		  sizeof(wd->dir));
-	if (w == W_STORE) {
+	assert_non_null(wd->gone);
+	assert_non_null(wd->tried);
+	fresh_dir(w == W_STORE ? "store" : w == W_CALIB ? "calib" : w == W_CONFIG ? "conf" :
+		  "delete", wd->dir, sizeof(wd->dir));
+	if (w == W_STORE || w == W_DELETE) {
 		/* the store creates its own directory: that mkdir must be durable too */
 		strcat(wd->dir, "/scans");
 	} else if (w == W_CONFIG) {
@@ -322,6 +332,8 @@ static void world_init(struct world *wd, enum workload w)
 static void world_free(struct world *wd)
 {
 	free(wd->ids);
+	free(wd->gone);
+	free(wd->tried);
 }
 
 /* Runs the workload's writer once; the reports are added to wd. */
@@ -332,7 +344,9 @@ static void world_run(struct world *wd, const char *skip, long kill_after_us, st
 
 	snprintf(n, sizeof(n), "%d", SAVES_PER_RUN);
 	r->n = 0;
-	if (wd->w == W_STORE) {
+	if (wd->w == W_DELETE) {
+		args[0] = "delete", args[1] = wd->dir;
+	} else if (wd->w == W_STORE) {
 		snprintf(a, sizeof(a), "%u", wd->seed);
 		wd->seed += SAVES_PER_RUN;
 		args[0] = "store", args[1] = wd->dir, args[2] = n, args[3] = a;
@@ -344,11 +358,21 @@ static void world_run(struct world *wd, const char *skip, long kill_after_us, st
 		args[0] = "config", args[1] = wd->conf, args[2] = n, args[3] = a;
 	}
 	run_writer(args, skip, kill_after_us, r);
+	r->reports = 0;
 	for (int i = 0; i < r->n; i++) {
 		unsigned v;
 		int c;
 
-		if (wd->w == W_STORE && !strncmp(r->lines[i], "stored ", 7) && wd->nids < MAX_REPORTS)
+		r->reports += strncmp(r->lines[i], "deleting ", 9) != 0;
+
+		if (wd->w == W_DELETE && !strncmp(r->lines[i], "deleting ", 9) &&
+		    wd->ntried < MAX_REPORTS)
+			snprintf(wd->tried[wd->ntried++], SCANMETA_ID_MAX, "%s", r->lines[i] + 9);
+		else if (wd->w == W_DELETE && !strncmp(r->lines[i], "deleted ", 8) &&
+			 wd->ngone < MAX_REPORTS)
+			snprintf(wd->gone[wd->ngone++], SCANMETA_ID_MAX, "%s", r->lines[i] + 8);
+		else if (wd->w == W_STORE && !strncmp(r->lines[i], "stored ", 7) &&
+			 wd->nids < MAX_REPORTS)
 			snprintf(wd->ids[wd->nids++], SCANMETA_ID_MAX, "%s", r->lines[i] + 7);
 		else if (wd->w == W_CALIB && sscanf(r->lines[i], "calib %u", &v) == 1 &&
 			 v > wd->calib_max)
@@ -356,6 +380,26 @@ static void world_run(struct world *wd, const char *skip, long kill_after_us, st
 		else if (wd->w == W_CONFIG && sscanf(r->lines[i], "config %d", &c) == 1)
 			wd->conf_reported = c;
 	}
+}
+
+/* Before a round: the deletion workload gets scans to delete (stored
+ * uncut; they must survive until deleted like any other). */
+static void world_prepare(struct world *wd)
+{
+	struct world st = *wd;
+	struct run *r;
+
+	if (wd->w != W_DELETE)
+		return;
+	r = malloc(sizeof(*r));
+	assert_non_null(r);
+	st.w = W_STORE;
+	world_run(&st, NULL, -1, r);
+	assert_true(WIFEXITED(r->status) && WEXITSTATUS(r->status) == 0);
+	assert_int_equal(r->n, SAVES_PER_RUN);
+	wd->seed = st.seed;
+	wd->nids = st.nids;
+	free(r);
 }
 
 /* Checks what a restarted station finds; returns the number of violations
@@ -399,9 +443,16 @@ static int check_store(struct world *wd, char *what, size_t len)
 		if (strcmp(hex, e[i].meta.texture_sha256) && !bad++)
 			snprintf(what, len, "scan %s: texture SHA-256 differs", e[i].id);
 	}
+	for (int k = 0; k < wd->ngone; k++)
+		for (size_t i = 0; i < n; i++)
+			if (!strcmp(e[i].id, wd->gone[k]) && !bad++)
+				snprintf(what, len, "scan %s was reported deleted and is listed "
+					 "again", wd->gone[k]);
 	for (int k = 0; k < wd->nids; k++) {
 		bool found = false;
 
+		for (int g = 0; g < wd->ntried && !found; g++)
+			found = !strcmp(wd->tried[g], wd->ids[k]);	/* deleted since */
 		for (size_t i = 0; i < n && !found; i++)
 			found = !strcmp(e[i].id, wd->ids[k]) && e[i].status == STORE_OK;
 		if (!found && !bad++)
@@ -516,7 +567,7 @@ static int check_config(struct world *wd, char *what, size_t len)
 static int world_check(struct world *wd, char *what, size_t len)
 {
 	what[0] = 0;
-	return wd->w == W_STORE ? check_store(wd, what, len) :
+	return wd->w == W_STORE || wd->w == W_DELETE ? check_store(wd, what, len) :
 	       wd->w == W_CALIB ? check_calib(wd, what, len) : check_config(wd, what, len);
 }
 
@@ -541,12 +592,15 @@ static int one_round(struct world *wd, const char *skip, uint32_t *rng, const lo
 	int how, bad;
 
 	assert_non_null(r);
+	world_prepare(wd);
 	*rng = *rng * 1103515245u + 12345u;
 	how = (int)((*rng >> 16) % 7);	/* 0-4: armed at a kind, 5-6: SIGKILL */
 	uint32_t seed = *rng >> 8;
 	const char *mode = skip || ((*rng >> 3) & 1) ? "random" : "lose";
+	if (how < 5 && per_run[how] == 0)
+		how = 0;	/* a kind this workload never does: any operation */
 	if (how < 5) {
-		long long n = per_run[how] > 0 ? 1 + (long long)((*rng >> 9) % per_run[how]) : 1;
+		long long n = 1 + (long long)((*rng >> 9) % per_run[how]);
 
 		assert_int_equal(ctl("cut-at %s %lld %s %u", kinds[how], n, mode, seed), 0);
 		world_run(wd, skip, -1, r);
@@ -563,7 +617,7 @@ static int one_round(struct world *wd, const char *skip, uint32_t *rng, const lo
 	assert_int_equal(ctl("power-on"), 0);
 	bad = world_check(wd, what, sizeof(what));
 	rs->rounds++;
-	rs->reported += r->n;
+	rs->reported += r->reports;
 	if (bad && !rs->violations)
 		snprintf(rs->first, sizeof(rs->first), "round %d (%s): %.340s", rs->rounds,
 			 how < 5 ? kinds[how] : "SIGKILL", what);
@@ -580,11 +634,12 @@ static void measure(struct world *wd, long long *per_run)
 	char what[400];
 
 	assert_non_null(r);
+	world_prepare(wd);
 	for (int k = 0; k < 5; k++)
 		before[k] = counter(kind_counters[k]);
 	world_run(wd, NULL, -1, r);
 	assert_true(WIFEXITED(r->status) && WEXITSTATUS(r->status) == 0);
-	assert_int_equal(r->n, SAVES_PER_RUN);
+	assert_int_equal(r->reports, SAVES_PER_RUN);
 	for (int k = 0; k < 5; k++)
 		per_run[k] = counter(kind_counters[k]) - before[k];
 	assert_int_equal(world_check(wd, what, sizeof(what)), 0);
@@ -649,6 +704,14 @@ static void test_config_cuts(void **state)
 {
 	(void)state;
 	positive(W_CONFIG);
+}
+
+/* Erasure of biometric data must survive a cut too: a scan reported
+ * deleted never comes back. */
+static void test_delete_cuts(void **state)
+{
+	(void)state;
+	positive(W_DELETE);
 }
 
 /* Each fsync of the helper, skipped alone, must be caught. */
@@ -852,6 +915,7 @@ int main(void)
 		cmocka_unit_test(test_store_cuts),
 		cmocka_unit_test(test_calib_cuts),
 		cmocka_unit_test(test_config_cuts),
+		cmocka_unit_test(test_delete_cuts),
 		cmocka_unit_test(test_store_missing_fsync_caught),
 		cmocka_unit_test(test_calib_missing_fsync_caught),
 		cmocka_unit_test(test_config_missing_fsync_caught),

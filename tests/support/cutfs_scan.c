@@ -12,7 +12,7 @@ int cutfs_scan_make(uint32_t seed, struct scan_meta *m, struct image *img)
 	uint32_t x = seed * 2654435761u + 1;
 
 	memset(m, 0, sizeof(*m));
-	m->time_unix = 1766000000;
+	m->time_unix = 1766000000 + (int64_t)seed;	/* ids unique per seed */
 	m->range_deg = 360;
 	m->columns = CUTFS_SCAN_W;
 	m->rows = CUTFS_SCAN_H;

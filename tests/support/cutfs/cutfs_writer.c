@@ -7,6 +7,9 @@
  * first failure (after a cut every operation fails).
  *
  * usage: cutfs_writer store DIR N SEED     N scans into the store in DIR
+ *        cutfs_writer delete DIR            every scan of the store in DIR
+ *                                           deleted ("deleting ID" before,
+ *                                           "deleted ID" after)
  *        cutfs_writer calib DIR N           N calibrations under DIR
  *        cutfs_writer config FILE N FIRST   N values FIRST, FIRST+1, ... of
  *                                           motor.max_speed_dps into FILE
@@ -62,6 +65,34 @@ static int run_store(const char *dir, int n, uint32_t seed)
 	return 0;
 }
 
+static int run_delete(const char *dir)
+{
+	struct errbuf eb = { "" };
+	struct store *s = store_open(dir, 1ull << 30, &eb);
+	struct store_entry *e = NULL;
+	size_t n = 0;
+	int rc = 0;
+
+	if (!s || store_list(s, &e, &n, &eb) != 0) {
+		fprintf(stderr, "cutfs_writer: %s\n", eb.msg);
+		store_close(s);
+		return 1;
+	}
+	for (size_t i = 0; i < n && rc == 0; i++) {
+		printf("deleting %s\n", e[i].id);	/* it may or may not be gone after a cut */
+		fflush(stdout);
+		rc = store_delete(s, e[i].id, &eb);
+		if (rc)
+			fprintf(stderr, "cutfs_writer: %s\n", eb.msg);
+		else
+			printf("deleted %s\n", e[i].id);
+		fflush(stdout);
+	}
+	free(e);
+	store_close(s);
+	return rc ? 1 : 0;
+}
+
 static int run_calib(const char *dir, int n)
 {
 	struct station *st = calloc(1, sizeof(*st));
@@ -111,8 +142,10 @@ static int run_config(const char *path, int n, int first)
 
 int main(int argc, char **argv)
 {
+	if (argc == 3 && !strcmp(argv[1], "delete"))
+		return run_delete(argv[2]);
 	if (argc < 4) {
-		fprintf(stderr, "usage: cutfs_writer store DIR N SEED | calib DIR N | "
+		fprintf(stderr, "usage: cutfs_writer store DIR N SEED | delete DIR | calib DIR N | "
 			"config FILE N FIRST\n");
 		return 2;
 	}
