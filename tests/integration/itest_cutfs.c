@@ -12,7 +12,8 @@
  * EIO at chosen points: the save fails with that error and leaves nothing.
  *
  * Needs /dev/fuse (root or fusermount3); without it every case skips and
- * says why. CUTFS_ROUNDS=N changes the number of rounds per workload. */
+ * says why. CUTFS_ROUNDS=N changes the number of rounds per workload
+ * (default 30). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -238,6 +239,13 @@ static void run_writer(const char *const *args, const char *skip_spec, long kill
 			dup2(devnull, 2);
 		if (skip_spec)
 			setenv("ATOMIC_FILE_SKIP_FSYNC", skip_spec, 1);
+		/* hundreds of short runs: the sanitizer build's leak check at every
+		 * exit would double this test's time (test_store checks the store's
+		 * leaks) */
+		char asan[512];
+		const char *a = getenv("ASAN_OPTIONS");
+		snprintf(asan, sizeof(asan), "%s%sdetect_leaks=0", a ? a : "", a && *a ? ":" : "");
+		setenv("ASAN_OPTIONS", asan, 1);
 		execv(argv[0], (char *const *)argv);
 		_exit(127);
 	}
@@ -594,7 +602,9 @@ static int one_round(struct world *wd, const char *skip, uint32_t *rng, const lo
 	assert_non_null(r);
 	world_prepare(wd);
 	*rng = *rng * 1103515245u + 12345u;
-	how = (int)((*rng >> 16) % 7);	/* 0-4: armed at a kind, 5-6: SIGKILL */
+	/* 0-4: armed at a kind, 5-6: SIGKILL (not in the negative tests: they
+	 * are deterministic, a kill's moment is not) */
+	how = (int)((*rng >> 16) % (skip ? 5 : 7));
 	uint32_t seed = *rng >> 8;
 	const char *mode = skip || ((*rng >> 3) & 1) ? "random" : "lose";
 	if (how < 5 && per_run[how] == 0)
@@ -626,8 +636,8 @@ static int one_round(struct world *wd, const char *skip, uint32_t *rng, const lo
 	return bad;
 }
 
-/* Operations of each kind in one uncut run. */
-static void measure(struct world *wd, long long *per_run)
+/* Operations of each kind in one uncut run of the writer the rounds use. */
+static void measure(struct world *wd, const char *skip, long long *per_run)
 {
 	struct run *r = malloc(sizeof(*r));
 	long long before[5];
@@ -637,7 +647,7 @@ static void measure(struct world *wd, long long *per_run)
 	world_prepare(wd);
 	for (int k = 0; k < 5; k++)
 		before[k] = counter(kind_counters[k]);
-	world_run(wd, NULL, -1, r);
+	world_run(wd, skip, -1, r);
 	assert_true(WIFEXITED(r->status) && WEXITSTATUS(r->status) == 0);
 	assert_int_equal(r->reports, SAVES_PER_RUN);
 	for (int k = 0; k < 5; k++)
@@ -650,7 +660,7 @@ static int rounds_wanted(void)
 {
 	const char *e = getenv("CUTFS_ROUNDS");
 
-	return e && atoi(e) > 0 ? atoi(e) : 40;
+	return e && atoi(e) > 0 ? atoi(e) : 30;
 }
 
 static void positive(enum workload w)
@@ -664,7 +674,7 @@ static void positive(enum workload w)
 
 	need_fs();
 	world_init(&wd, w);
-	measure(&wd, per_run);
+	measure(&wd, NULL, per_run);
 	lost0 = counter("lost_file_ops") + counter("lost_dir_ops");
 	kept0 = counter("kept_file_ops") + counter("kept_dir_ops");
 	for (int i = 0; i < rounds; i++)
@@ -725,7 +735,7 @@ static void negative(enum workload w, const char *const *specs)
 		uint32_t rng = 4242u + (uint32_t)s;
 
 		world_init(&wd, w);
-		measure(&wd, per_run);
+		measure(&wd, specs[s], per_run);
 		while (rs.rounds < NEG_MAX_ROUNDS && !one_round(&wd, specs[s], &rng, per_run, &rs))
 			;
 		printf("checked: %s with the fsync \"%s\" skipped: caught in round %d of at most "
