@@ -13,7 +13,7 @@
  *
  * Needs /dev/fuse (root or fusermount3); without it every case skips and
  * says why. CUTFS_ROUNDS=N changes the number of rounds per workload
- * (default 30). */
+ * (default 30, 15 in the sanitizer build). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -660,7 +660,12 @@ static int rounds_wanted(void)
 {
 	const char *e = getenv("CUTFS_ROUNDS");
 
-	return e && atoi(e) > 0 ? atoi(e) : 30;
+#ifdef __SANITIZE_ADDRESS__
+	const int dflt = 15;	/* each sanitized writer run starts slowly; the normal build runs 30 */
+#else
+	const int dflt = 30;
+#endif
+	return e && atoi(e) > 0 ? atoi(e) : dflt;
 }
 
 static void positive(enum workload w)

@@ -12,6 +12,8 @@
  * earlier one). After a cut the power is off: every operation fails with
  * EIO until "power-on". Files are served with direct_io and no attribute
  * or entry caching, so the kernel's page cache cannot hide a cut.
+ * Limits: a rename between two directories is two independent changes (the
+ * station renames within one directory); no hard links, xattrs or mmap.
  *
  * Control: the file .cutfs at the root (absent from listings). Write one
  * command per write():
@@ -435,9 +437,8 @@ static bool is_control(const char *path)
 
 /* ---- control ---- */
 
-static int parse_mode(const char *m, uint64_t seed_in, enum cut_mode *mode)
+static int parse_mode(const char *m, enum cut_mode *mode)
 {
-	(void)seed_in;
 	if (!strcmp(m, "lose"))
 		*mode = CUT_LOSE;
 	else if (!strcmp(m, "random"))
@@ -463,7 +464,7 @@ static int control(const char *cmd, size_t len)
 
 		for (k = 0; k < K_NKINDS && strcmp(a, kind_names[k]); k++)
 			;
-		if (k == K_NKINDS || x == 0 || parse_mode(b, y, &mode))
+		if (k == K_NKINDS || x == 0 || parse_mode(b, &mode))
 			return -EINVAL;
 		fs.armed = true;
 		fs.arm_kind = (enum op_kind)k;
@@ -471,7 +472,7 @@ static int control(const char *cmd, size_t len)
 		fs.arm_mode = mode;
 		fs.arm_seed = y;
 	} else if ((n = sscanf(line, "cut %31s %llu", a, &x)) >= 1) {
-		if (parse_mode(a, x, &mode))
+		if (parse_mode(a, &mode))
 			return -EINVAL;
 		do_cut(mode, x);
 	} else if (!strncmp(line, "power-on", 8)) {
