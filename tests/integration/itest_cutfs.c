@@ -202,6 +202,124 @@ static void fresh_dir(const char *name, char *out, size_t len)
 	assert_int_equal(ctl("sync"), 0);
 }
 
+/* ---- the file system's own semantics ---- */
+
+static void put(const char *path, const char *text, bool sync_file)
+{
+	int fd = open(path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+
+	assert_true(fd >= 0);
+	assert_int_equal(write(fd, text, strlen(text)), (ssize_t)strlen(text));
+	if (sync_file)
+		assert_int_equal(fsync(fd), 0);
+	close(fd);
+}
+
+static void sync_dir(const char *dir)
+{
+	int fd = open(dir, O_RDONLY | O_DIRECTORY);
+
+	assert_true(fd >= 0);
+	assert_int_equal(fsync(fd), 0);
+	close(fd);
+}
+
+/* The file's content, "(none)" if absent. */
+static const char *get(const char *path)
+{
+	static char buf[128];
+	int fd = open(path, O_RDONLY);
+	ssize_t n;
+
+	if (fd < 0)
+		return "(none)";
+	n = read(fd, buf, sizeof(buf) - 1);
+	close(fd);
+	buf[n > 0 ? n : 0] = 0;
+	return buf;
+}
+
+static void power_cycle(void)
+{
+	assert_int_equal(ctl("cut lose"), 0);
+	assert_int_equal(counter("powered"), 0);	/* the control file still answers */
+	assert_int_equal(ctl("power-on"), 0);
+}
+
+static void test_cutfs_semantics(void **state)
+{
+	char d[128], a[160], b[160], c[160], e[160], f[160];
+	int fd;
+
+	(void)state;
+	need_fs();
+	fresh_dir("sem", d, sizeof(d));
+	snprintf(a, sizeof(a), "%s/a", d);
+	snprintf(b, sizeof(b), "%s/b", d);
+	snprintf(c, sizeof(c), "%s/c", d);
+	snprintf(e, sizeof(e), "%s/e", d);
+	snprintf(f, sizeof(f), "%s/f", d);
+	put(a, "durable", true);
+	put(b, "entry fsynced, data not", false);
+	sync_dir(d);
+	put(b, "entry fsynced, data not", false);	/* O_TRUNC + rewrite after the dir fsync */
+	put(c, "both", true);
+	sync_dir(d);
+	put(a, "durable", true);			/* again, now that its entry is durable */
+	put(e, "neither", false);
+	assert_int_equal(rename(c, f), 0);		/* a rename not followed by a dir fsync */
+	assert_int_equal(unlink(a), 0);			/* an unlink not followed by a dir fsync */
+	/* power off: everything but the control file fails */
+	assert_int_equal(ctl("cut lose"), 0);
+	fd = open(d, O_RDONLY | O_DIRECTORY);
+	int off_errno = fd < 0 ? errno : 0;
+	if (fd >= 0)
+		close(fd);
+	assert_int_equal(ctl("power-on"), 0);
+	char ga[128], gb[128], gc[128], ge[128], gf[128];
+	snprintf(ga, sizeof(ga), "%s", get(a));
+	snprintf(gb, sizeof(gb), "%s", get(b));
+	snprintf(gc, sizeof(gc), "%s", get(c));
+	snprintf(ge, sizeof(ge), "%s", get(e));
+	snprintf(gf, sizeof(gf), "%s", get(f));
+	printf("checked: cutfs after a cut (lose): a file fsynced and then unlinked without a dir "
+	       "fsync is back (\"%s\"); an entry fsynced with its data not is empty (\"%s\"); a "
+	       "rename without a dir fsync is undone (c \"%s\", f \"%s\"); a file never fsynced is "
+	       "gone (\"%s\"); while the power is off opening fails with EIO (%s)\n", ga, gb, gc,
+	       gf, ge, strerror(off_errno));
+	assert_string_equal(ga, "durable");
+	assert_string_equal(gb, "");
+	assert_string_equal(gc, "both");
+	assert_string_equal(gf, "(none)");
+	assert_string_equal(ge, "(none)");
+	assert_int_equal(off_errno, EIO);
+	/* a file fsynced whose new entry was not: gone */
+	put(e, "new", true);
+	power_cycle();
+	assert_string_equal(get(e), "(none)");
+	/* faults: ENOSPC after N bytes, EIO at the Nth fsync */
+	assert_int_equal(ctl("enospc-after 5"), 0);
+	fd = open(c, O_WRONLY | O_APPEND);
+	assert_true(fd >= 0);
+	ssize_t w1 = write(fd, "12345", 5);
+	ssize_t w2 = write(fd, "6", 1);
+	int w2_errno = errno;
+	assert_int_equal(ctl("clear"), 0);
+	assert_int_equal(ctl("eio-fsync 2"), 0);
+	int s1 = fsync(fd), s2 = fsync(fd), s2_errno = errno, s3 = fsync(fd);
+	close(fd);
+	assert_int_equal(ctl("clear"), 0);
+	printf("checked: enospc-after 5: a 5-byte write %zd, the next %zd (%s); eio-fsync 2: fsyncs "
+	       "%d %d (%s) %d\n", w1, w2, strerror(w2_errno), s1, s2, strerror(s2_errno), s3);
+	assert_int_equal(w1, 5);
+	assert_int_equal(w2, -1);
+	assert_int_equal(w2_errno, ENOSPC);
+	assert_int_equal(s1, 0);
+	assert_int_equal(s2, -1);
+	assert_int_equal(s2_errno, EIO);
+	assert_int_equal(s3, 0);
+}
+
 /* ---- the writer ---- */
 
 struct run {
@@ -928,6 +1046,7 @@ static void test_calib_config_faults(void **state)
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_cutfs_semantics),
 		cmocka_unit_test(test_store_cuts),
 		cmocka_unit_test(test_calib_cuts),
 		cmocka_unit_test(test_config_cuts),
