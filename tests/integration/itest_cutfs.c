@@ -185,7 +185,7 @@ static int group_teardown(void **state)
 static void need_fs(void)
 {
 	if (!fx.up) {
-		printf("SKIP reason: %s\n", fx.why);
+		printf("SKIP: %s\n", fx.why);
 		skip();
 	}
 	assert_int_equal(ctl("power-on"), 0);
