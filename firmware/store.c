@@ -14,6 +14,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "common/log.h"
 #include "common/sha256.h"
 #include "common/version.h"
@@ -292,7 +293,16 @@ struct store *store_open(const char *dir, uint64_t limit_bytes, struct errbuf *e
 		errno = EINVAL;
 		return NULL;
 	}
-	if (mkdir(dir, 0750) != 0 && errno != EEXIST) {
+	if (mkdir(dir, 0750) == 0) {
+		/* the new directory's own entry must survive a power cut too */
+		rc = atomic_file_sync_dir_of(dir);
+		if (rc) {
+			errbuf_set(eb, rc, "store %s: created, but fsync of its parent failed: %s", dir,
+				   strerror(-rc));
+			errno = -rc;
+			return NULL;
+		}
+	} else if (errno != EEXIST) {
 		rc = errno;
 		errbuf_set(eb, -rc, "store %s: cannot create: %s", dir, strerror(rc));
 		errno = rc;
@@ -589,12 +599,16 @@ int store_delete(struct store *s, const char *id, struct errbuf *eb)
 				strerror(errno));
 		goto out;
 	}
-	fsync(s->dirfd);
+	/* Only a durable unlink is a deletion: report a failed fsync (the scan
+	 * is unlisted now but might be back after a power cut). */
+	if (fsync(s->dirfd) != 0)
+		rc = errbuf_set(eb, -errno, "store %s: scan %s unlisted, but the deletion is not "
+				"known to be durable: fsync: %s", s->dir, id, strerror(errno));
 	snprintf(name, sizeof(name), "%s%s", id, STORE_TEXTURE_EXT);
 	if (unlinkat(s->dirfd, name, 0) != 0 && errno != ENOENT)
 		log_warn("store %s: cannot delete %s: %s (removed at next open)", s->dir, name,
 			 strerror(errno));
-	fsync(s->dirfd);
+	fsync(s->dirfd);	/* an orphan texture is removed at the next open anyway */
 	s->used -= sc->json_bytes + sc->texture_bytes;
 	memmove(sc, sc + 1, (size_t)(&s->scans[s->n] - (sc + 1)) * sizeof(*sc));
 	s->n--;
@@ -603,69 +617,44 @@ out:
 	return rc;
 }
 
-/* Writes all of buf to fd; -errno on failure. */
-static int store_write_all(int fd, const void *buf, size_t len)
-{
-	const uint8_t *p = buf;
-
-	while (len) {
-		ssize_t w = write(fd, p, len);
-
-		if (w < 0) {
-			if (errno == EINTR)
-				continue;
-			return -errno;
-		}
-		p += w;
-		len -= (size_t)w;
-	}
-	return 0;
-}
-
-/* Writes a file under a temporary name, fsyncs it and renames it to name,
- * then fsyncs the directory. The data is header + body; if hex is not NULL
- * the SHA-256 of what was written is put there. */
+/* Writes a file atomically (common/atomic_file: temporary name, fsync,
+ * rename to name, fsync of the directory). The data is header + body; if
+ * hex is not NULL the SHA-256 of what was written is put there. */
 static int store_write_file(struct store *s, const char *name, const void *header, size_t hlen,
 			    const uint8_t *body, size_t blen, char *hex, struct errbuf *eb)
 {
-	char tmp[SCANMETA_ID_MAX + 16];
 	struct sha256_ctx *ctx = NULL;
 	uint8_t digest[SHA256_BYTES];
-	int fd, rc;
+	struct atomic_file *af;
+	int rc;
 
-	snprintf(tmp, sizeof(tmp), "%s%s", STORE_TMP_PREFIX, name);
 	if (hex && !(ctx = sha256_new()))
 		return errbuf_set(eb, -ENOMEM, "store: out of memory");
-	fd = openat(s->dirfd, tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640);
-	if (fd < 0) {
-		rc = errbuf_set(eb, -errno, "store %s: cannot create %s: %s", s->dir, tmp,
-				strerror(errno));
+	af = atomic_file_begin_at(s->dirfd, name, 0640);
+	if (!af) {
+		rc = errbuf_set(eb, -errno, "store %s: cannot create a temporary file for %s: %s",
+				s->dir, name, strerror(errno));
 		sha256_free(ctx);
 		return rc;
 	}
-	rc = store_write_all(fd, header, hlen);
+	rc = atomic_file_write(af, header, hlen);
 	if (ctx)
 		sha256_update(ctx, header, hlen);
 	for (size_t off = 0; rc == 0 && off < blen; off += STORE_WRITE_CHUNK) {
 		size_t n = blen - off < STORE_WRITE_CHUNK ? blen - off : STORE_WRITE_CHUNK;
 
-		rc = store_write_all(fd, body + off, n);
+		rc = atomic_file_write(af, body + off, n);
 		if (ctx)
 			sha256_update(ctx, body + off, n);
 	}
-	if (rc == 0 && fsync(fd) != 0)
-		rc = -errno;
-	if (close(fd) != 0 && rc == 0)
-		rc = -errno;
-	if (rc == 0 && renameat(s->dirfd, tmp, s->dirfd, name) != 0)
-		rc = -errno;
-	if (rc == 0 && fsync(s->dirfd) != 0)
-		rc = -errno;
+	if (rc)
+		atomic_file_abort(af);
+	else
+		rc = atomic_file_commit(af);
 	if (rc) {
-		unlinkat(s->dirfd, tmp, 0);
 		sha256_free(ctx);
-		return errbuf_set(eb, rc, "store %s: writing %s failed: %s", s->dir, name,
-				  strerror(-rc));
+		return errbuf_set(eb, rc, "store %s: writing %s failed (%s): %s", s->dir, name,
+				  atomic_file_step(), strerror(-rc));
 	}
 	if (ctx) {
 		sha256_final(ctx, digest);
@@ -738,19 +727,16 @@ int store_save(struct store *s, struct scan_meta *meta, const struct image *img,
 	snprintf(js, sizeof(js), "%s%s", id, STORE_META_EXT);
 	rc = store_write_file(s, tex, header, hlen, img->pixels, blen, hex, eb);
 	if (rc)
-		goto out;
+		goto unwind;
 	memcpy(m.texture_sha256, hex, SHA256_HEX);
 	rc = scanmeta_to_json(&m, &json);
 	if (rc) {
 		errbuf_set(eb, rc, "store: out of memory");
-		unlinkat(s->dirfd, tex, 0);
-		goto out;
+		goto unwind;
 	}
 	rc = store_write_file(s, js, json, strlen(json), NULL, 0, NULL, eb);
-	if (rc) {
-		unlinkat(s->dirfd, tex, 0);
-		goto out;
-	}
+	if (rc)
+		goto unwind;
 
 	pthread_mutex_lock(&s->mu);
 	sc = store_insert(s, id);
@@ -774,7 +760,12 @@ int store_save(struct store *s, struct scan_meta *meta, const struct image *img,
 		snprintf(id_out, SCANMETA_ID_MAX, "%s", id);
 	free(json);
 	return rc;
-out:
+unwind:
+	/* A failed fsync of the directory leaves a file renamed into place: the
+	 * JSON goes first (unlists the scan), then the texture. */
+	unlinkat(s->dirfd, js, 0);
+	unlinkat(s->dirfd, tex, 0);
+	fsync(s->dirfd);
 	pthread_mutex_lock(&s->mu);
 	s->reserved -= need;
 	pthread_mutex_unlock(&s->mu);
