@@ -21,8 +21,8 @@ static void need_programs(void)
 
 	if (!emu_run_program("scanstationd", p, sizeof(p)) ||
 	    !emu_run_program("scanstation-emu", p, sizeof(p))) {
-		printf("SKIP reason: scanstationd or scanstation-emu not built in $BUILDDIR\n");
-		skip();
+		/* programs of this tree: not built is a failure, not a skip */
+		fail_msg("scanstationd or scanstation-emu not built in $BUILDDIR");
 	}
 }
 

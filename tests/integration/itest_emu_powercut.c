@@ -66,8 +66,8 @@ static void test_power_cuts(void **state)
 	(void)state;
 	if (!emu_run_program("scanstationd", prog, sizeof(prog)) ||
 	    !emu_run_program("scanstation-emu", prog, sizeof(prog))) {
-		printf("SKIP reason: scanstationd or scanstation-emu not built in $BUILDDIR\n");
-		skip();
+		/* programs of this tree: not built is a failure, not a skip */
+		fail_msg("scanstationd or scanstation-emu not built in $BUILDDIR");
 	}
 	assert_non_null(mkdtemp(store));
 	while (stores < TARGET_STORES && cycles < MAX_CYCLES) {

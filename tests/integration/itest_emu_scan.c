@@ -33,8 +33,8 @@ static void scan_and_compare(const char *target, bool faults)
 
 	if (!emu_run_program("scanstationd", prog, sizeof(prog)) ||
 	    !emu_run_program("scanstation-emu", prog, sizeof(prog))) {
-		printf("SKIP reason: scanstationd or scanstation-emu not built in $BUILDDIR\n");
-		skip();
+		/* programs of this tree: not built is a failure, not a skip */
+		fail_msg("scanstationd or scanstation-emu not built in $BUILDDIR");
 	}
 	assert_int_equal(emu_run_start(&r, NULL, faults ? args_faults : args_clean), 0);
 	bool stored = emu_run_wait_log(&r, "state: stitching -> done", 60);
