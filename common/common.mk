@@ -1,7 +1,7 @@
 # common/common.mk - the library both sides share: protocol, link, transfer,
 # scan metadata, images, logging.
 
-COMMON_PKGS := libzstd libcrypto libcjson zlib
+COMMON_PKGS := libzstd libcrypto libcjson zlib libsodium
 COMMON_SRCS := $(wildcard common/*.c)
 CPPFLAGS    += $(call pkg_cflags,$(COMMON_PKGS))
 COMMON_LIBS := $(call pkg_libs,$(COMMON_PKGS))
