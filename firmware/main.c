@@ -9,6 +9,7 @@
 #include "common/version.h"
 #include "firmware/config.h"
 #include "firmware/logsink.h"
+#include "firmware/station_identity.h"
 #include "firmware/stationd.h"
 
 #define MAIN_RT_PRIORITY 50
@@ -35,6 +36,8 @@ static void usage(FILE *f)
 "  -f, --foreground      stay in the foreground (the daemon never forks;\n"
 "                        accepted for init scripts and noted in the log)\n"
 "      --no-realtime     do not ask for SCHED_FIFO and locked memory\n"
+"      --fingerprint     print the station key's fingerprint (for its label)\n"
+"                        and exit; makes the key if the station has none yet\n"
 "  -h, --help            show this help and exit\n"
 "  -V, --version         show the firmware version and exit\n"
 "\n"
@@ -58,6 +61,8 @@ static void usage(FILE *f)
 "  " CONFIG_DEFAULT_PATH "   the configuration\n"
 "  /usr/share/scanstation/boards/*.conf   pin maps (rpi4, rpi5, bbb, emu)\n"
 "  /var/lib/scanstation/scans/            the scan store (texture .ppm + .json)\n"
+"  /var/lib/scanstation/scans/identity/station.key   the station's secret\n"
+"                        X25519 key (mode 0600; made on the first start)\n"
 "\n"
 "Examples:\n"
 "  scanstationd --config /etc/scanstation/station.conf\n"
@@ -68,9 +73,34 @@ static void usage(FILE *f)
 "command line.\n");
 }
 
+/* --fingerprint: the configuration and --storage say where the key is. */
+static int print_fingerprint(const struct stationd_opts *o)
+{
+	const char *path = o->config_path ? o->config_path : CONFIG_DEFAULT_PATH;
+	struct station_config cfg;
+	struct noise_keypair kp;
+	char fpr[IDENTITY_FPR_LEN];
+	struct errbuf eb = { { 0 } };
+	int rc;
+
+	config_defaults(&cfg);
+	rc = config_load(path, &cfg, &eb);
+	if (rc == 0 && o->storage_dir)
+		rc = config_set(&cfg, "storage.dir", o->storage_dir, &eb);
+	if (rc == 0)
+		rc = station_identity_load(&cfg, &kp, fpr, NULL, &eb);
+	noise_keypair_wipe(&kp);
+	if (rc < 0) {
+		fprintf(stderr, "scanstationd: %s\n", eb.msg);
+		return 1;
+	}
+	printf("%s\n", fpr);
+	return 0;
+}
+
 int main(int argc, char **argv)
 {
-	enum { OPT_NO_RT = 256 };
+	enum { OPT_NO_RT = 256, OPT_FINGERPRINT };
 	static const struct option opts[] = {
 		{ "config", required_argument, NULL, 'c' },
 		{ "link", required_argument, NULL, 'l' },
@@ -78,6 +108,7 @@ int main(int argc, char **argv)
 		{ "log-level", required_argument, NULL, 'L' },
 		{ "foreground", no_argument, NULL, 'f' },
 		{ "no-realtime", no_argument, NULL, OPT_NO_RT },
+		{ "fingerprint", no_argument, NULL, OPT_FINGERPRINT },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ 0 }
@@ -86,6 +117,7 @@ int main(int argc, char **argv)
 	struct errbuf eb = { { 0 } };
 	struct station *st;
 	int c, rc;
+	bool fingerprint = false;
 
 	while ((c = getopt_long(argc, argv, "c:l:s:L:fhV", opts, NULL)) != -1) {
 		switch (c) {
@@ -102,6 +134,7 @@ int main(int argc, char **argv)
 			break;
 		case 'f': o.foreground = true; break;
 		case OPT_NO_RT: o.rt_priority = 0; break;
+		case OPT_FINGERPRINT: fingerprint = true; break;
 		case 'h': usage(stdout); return 0;
 		case 'V': printf("scanstationd %s\n", FIRMWARE_VERSION); return 0;
 		default:
@@ -113,6 +146,8 @@ int main(int argc, char **argv)
 		fprintf(stderr, "scanstationd: unexpected argument '%s'\n", argv[optind]);
 		return 2;
 	}
+	if (fingerprint)
+		return print_fingerprint(&o);
 	logsink_install();
 	st = stationd_open(&o, &eb);
 	if (!st) {

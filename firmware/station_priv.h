@@ -9,6 +9,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "common/identity.h"
 #include "common/link.h"
 #include "common/scanmeta.h"
 #include "firmware/calib.h"
@@ -46,6 +47,8 @@ struct station {
 	struct capture *cam;
 	struct capture_info cam_info;
 	struct store *store;
+	struct noise_keypair identity;	/* the station's static key (station_identity.c) */
+	char fingerprint[IDENTITY_FPR_LEN];
 	struct link *link;
 	struct timeline *tl;
 	struct stitch *stitch;

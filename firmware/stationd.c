@@ -20,6 +20,7 @@
 #include "common/log.h"
 #include "common/version.h"
 #include "firmware/logring.h"
+#include "firmware/station_identity.h"
 #include "firmware/transport_ffs.h"
 
 #define TICK_BUSY_MS 10
@@ -315,7 +316,7 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 	struct station *st = calloc(1, sizeof(*st));
 	struct capture_params cp;
 	sigset_t sigs;
-	int rc, lvl;
+	int rc, lvl, created = 0;
 
 	if (!st) {
 		errno = ENOMEM;
@@ -404,6 +405,10 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 		rc = -errno;
 		goto err;
 	}
+	if ((rc = station_identity_load(&st->cfg, &st->identity, st->fingerprint, &created, eb)) < 0)
+		goto err;
+	log_info("identity: station key fingerprint %s%s", st->fingerprint,
+		 created ? " (new key: put this on the station's label)" : "");
 	if ((rc = config_check_path(&st->cfg, "link.device", eb)) < 0)
 		goto err;
 	rc = stationd_open_link(st, eb);
@@ -565,5 +570,6 @@ void stationd_close(struct station *st)
 		close(st->stitch_fd);
 	if (opened)
 		log_info("scanstationd stopped: driver disabled, devices and files closed");
+	noise_keypair_wipe(&st->identity);
 	free(st);
 }
