@@ -56,6 +56,10 @@ struct link *link_open(struct transport *t, const struct link_config *cfg, struc
 	l->t = t;
 	l->wake_fd = l->ev_fd = -1;
 	l->cfg = *cfg;
+	l->cfg.static_key = NULL;	/* the caller's buffer: copied as hex below */
+	if (cfg->static_key)
+		for (int i = 0; i < 32; i++)
+			sprintf(l->static_key_hex + 2 * i, "%02x", cfg->static_key[i]);
 	if (!l->cfg.dead_ms)
 		l->cfg.dead_ms = 3000;
 	if (!l->cfg.reopen_max_ms)

@@ -74,6 +74,8 @@ struct link_config {
 	enum link_role role;		/* HOST initiates sessions */
 	const char *firmware;		/* HELLO firmware (default FIRMWARE_VERSION or HOST_VERSION) */
 	const char *board_id;		/* HELLO board_id (default "") */
+	const uint8_t *static_key;	/* HELLO static_key: our 32-byte X25519 public
+					 * key (common/identity.h), NULL for none */
 	uint32_t caps;			/* LINK_CAP_* offered */
 	uint32_t max_payload;		/* 0: FRAME_MAX_PAYLOAD */
 	int dead_ms;			/* silence that ends a session; 0: 3000 */
@@ -121,6 +123,8 @@ struct link_peer {
 	uint32_t max_payload;		/* negotiated */
 	uint32_t session;
 	char product[32], firmware[64], board_id[64];
+	bool has_static_key;		/* the peer's HELLO named its static key: */
+	uint8_t static_key[32];		/* unauthenticated until a Noise handshake */
 };
 
 struct link;

@@ -57,6 +57,7 @@ struct link {
 
 	struct transport *t;
 	struct link_config cfg;
+	char static_key_hex[65];	/* HELLO static_key ("" for none) */
 	enum link_state state;
 	bool transport_ok;		/* t is open and usable */
 

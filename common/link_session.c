@@ -1,5 +1,6 @@
 /* link_session.c - sessions: HELLO exchange, compatibility check and
  * refusal, session start and loss (PROTOCOL.md section 2). */
+#include <ctype.h>
 #include <errno.h>
 #include <inttypes.h>
 #include <stdio.h>
@@ -29,6 +30,25 @@ static void make_hello(const struct link *l, struct msg *m)
 	m->u.hello.firmware = l->cfg.firmware ? l->cfg.firmware :
 		(l->cfg.role == LINK_ROLE_STATION ? FIRMWARE_VERSION : HOST_VERSION);
 	m->u.hello.board_id = l->cfg.board_id ? l->cfg.board_id : "";
+	m->u.hello.static_key = l->static_key_hex;
+}
+
+/* HELLO static_key: "" or 64 hex digits; 1 a key, 0 none, -1 malformed. */
+static int parse_static_key(const char *hex, uint8_t key[32])
+{
+	if (!hex || !hex[0])
+		return 0;
+	if (strlen(hex) != 64)
+		return -1;
+	for (int i = 0; i < 32; i++) {
+		unsigned v;
+
+		if (!isxdigit((unsigned char)hex[2 * i]) || !isxdigit((unsigned char)hex[2 * i + 1]) ||
+		    sscanf(hex + 2 * i, "%2x", &v) != 1)
+			return -1;
+		key[i] = (uint8_t)v;
+	}
+	return 1;
 }
 
 void link_send_hello(struct link *l, uint8_t type)
@@ -65,6 +85,7 @@ const char *link_role_name(unsigned role)
 static int check_hello(struct link *l, const struct msg_hello *h)
 {
 	struct msg mine;
+	uint8_t key[32];
 
 	make_hello(l, &mine);
 	if (h->proto_major != mine.u.hello.proto_major || h->table_hash != mine.u.hello.table_hash)
@@ -77,6 +98,9 @@ static int check_hello(struct link *l, const struct msg_hello *h)
 	if (h->role == l->cfg.role)
 		return errbuf_set(&l->lasterr, -EPROTO, "incompatible peer: both ends are %s",
 				  link_role_name(h->role));
+	if (parse_static_key(h->static_key, key) < 0)
+		return errbuf_set(&l->lasterr, -EPROTO, "incompatible peer: %s %s sent a malformed "
+				  "static key (not 64 hex digits)", link_role_name(h->role), h->firmware);
 	return 0;
 }
 
@@ -97,6 +121,7 @@ static void set_peer(struct link *l, const struct msg_hello *h)
 	snprintf(p->product, sizeof(p->product), "%s", h->product);
 	snprintf(p->firmware, sizeof(p->firmware), "%s", h->firmware);
 	snprintf(p->board_id, sizeof(p->board_id), "%s", h->board_id);
+	p->has_static_key = parse_static_key(h->static_key, p->static_key) == 1;
 	l->have_peer = true;
 }
 

@@ -51,7 +51,8 @@
 #define MSGF_hello(F) \
 	F(U16, proto_major, 0) F(U16, proto_minor, 0) F(U64, table_hash, 0) \
 	F(U8, role, 0) F(U32, caps, 0) F(U32, max_payload, 0) F(U32, session, 0) \
-	F(STR, product, 31) F(STR, firmware, 63) F(STR, board_id, 63)
+	F(STR, product, 31) F(STR, firmware, 63) F(STR, board_id, 63) \
+	F(STR, static_key, 64)
 #define MSGF_error(F) \
 	F(U16, code, 0) F(STR, text, 255)
 #define MSGF_ok(F)

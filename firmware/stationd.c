@@ -292,6 +292,7 @@ static int stationd_open_link(struct station *st, struct errbuf *eb)
 	lc.board_id = st->cfg.board.id;
 	lc.firmware = FIRMWARE_VERSION;
 	lc.caps = LINK_CAP_ZSTD;
+	lc.static_key = st->identity.pub;
 	st->link = link_open(t, &lc, eb);
 	if (!st->link)
 		return -errno;

@@ -18,6 +18,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/identity.h"
 #include "common/image.h"
 #include "common/log.h"
 #include "common/msg.h"
@@ -259,11 +260,21 @@ static int call_watching(struct link *l, const struct msg *req, enum msg_type ex
 
 /* ---- status / devices ------------------------------------------------- */
 
+/* The fingerprint of the static key a peer's HELLO named, or "none". */
+static const char *peer_fingerprint(const struct link_peer *p, char fpr[IDENTITY_FPR_LEN])
+{
+	if (!p->has_static_key)
+		return "none";
+	identity_fingerprint(p->static_key, fpr);
+	return fpr;
+}
+
 static int print_station(struct link *l, const char *where, FILE *f)
 {
 	struct msg req_i = MSG_INIT(INFO_GET), req_s = MSG_INIT(STATUS_GET), *info, *st;
 	struct errbuf eb = { "" };
-	char nb[24];
+	struct link_peer peer;
+	char nb[24], fpr[IDENTITY_FPR_LEN];
 	int rc;
 
 	rc = link_call(l, &req_i, MSG_INFO, &info, DEFAULT_CALL_MS, &eb);
@@ -291,6 +302,9 @@ static int print_station(struct link *l, const char *where, FILE *f)
 		"wait for the operator's button" : "start at once");
 	fprintf(f, "storage:   %u scans, %.1f of %.1f MB free\n", info->u.info.scan_count,
 		info->u.info.storage_free / 1e6, info->u.info.storage_total / 1e6);
+	link_get_peer(l, &peer);
+	fprintf(f, "key:       %s (as the station names it; compare with its label)\n",
+		peer_fingerprint(&peer, fpr));
 	msg_free(info);
 	msg_free(st);
 	return 0;
@@ -311,7 +325,7 @@ static int cmd_status(int argc, char **argv, struct dev_opts *o)
 	return ec;
 }
 
-/* One line per station: where, board, firmware, state. */
+/* One line per station: where, board, firmware, state, key fingerprint. */
 static void device_line(struct transport *t, const char *where)
 {
 	struct link_config cfg = LINK_CONFIG_INIT(LINK_ROLE_HOST);
@@ -319,6 +333,7 @@ static void device_line(struct transport *t, const char *where)
 	struct errbuf eb = { "" };
 	struct link_peer p;
 	struct link *l;
+	char fpr[IDENTITY_FPR_LEN];
 
 	l = link_open(t, &cfg, &eb);
 	if (!l || link_wait_connected(l, 3000, &eb) < 0) {
@@ -328,14 +343,37 @@ static void device_line(struct transport *t, const char *where)
 	}
 	link_get_peer(l, &p);
 	if (link_call(l, &req, MSG_STATUS, &st, DEFAULT_CALL_MS, &eb) == 0) {
-		printf("%-34s  board %-14s firmware %-8s state %s\n", where, p.board_id, p.firmware,
-		       st->u.status.state_name);
+		printf("%-34s  board %-14s firmware %-8s state %-10s key %s\n", where, p.board_id,
+		       p.firmware, st->u.status.state_name, peer_fingerprint(&p, fpr));
 		msg_free(st);
 	} else {
-		printf("%-34s  board %-14s firmware %-8s state unknown (%s)\n", where, p.board_id,
-		       p.firmware, eb.msg);
+		printf("%-34s  board %-14s firmware %-8s state unknown (%s) key %s\n", where,
+		       p.board_id, p.firmware, eb.msg, peer_fingerprint(&p, fpr));
 	}
 	link_close(l);
+}
+
+/* This host user's key (made on first use): a problem with it is said, but
+ * listing stations does not depend on it. */
+static void host_key_line(const char *cmd)
+{
+	char dir[PATH_MAX], fpr[IDENTITY_FPR_LEN];
+	struct errbuf eb = { "" };
+	struct noise_keypair kp;
+	int rc = identity_host_dir(dir, sizeof(dir));
+
+	if (rc < 0) {
+		fprintf(stderr, "scanfit %s: no key for this host user: neither XDG_CONFIG_HOME nor "
+			"HOME is an absolute path\n", cmd);
+		return;
+	}
+	if (identity_load_or_create(dir, IDENTITY_HOST_KEY, &kp, NULL, &eb) < 0) {
+		fprintf(stderr, "scanfit %s: this host user's key: %s\n", cmd, eb.msg);
+		return;
+	}
+	identity_fingerprint(kp.pub, fpr);
+	noise_keypair_wipe(&kp);
+	printf("%-34s  key %s (%s/%s)\n", "this host user", fpr, dir, IDENTITY_HOST_KEY);
 }
 
 static int cmd_devices(int argc, char **argv, struct dev_opts *o, const char **ports, int nports)
@@ -376,6 +414,7 @@ static int cmd_devices(int argc, char **argv, struct dev_opts *o, const char **p
 			device_line(t, where);
 		found++;
 	}
+	host_key_line(argv[0]);
 	if (!found) {
 		fprintf(stderr, "scanfit %s: no station on USB; name serial ports with --port PATH\n",
 			argv[0]);
@@ -1379,7 +1418,9 @@ void cli_device_usage(FILE *f)
 	fprintf(f,
 		"Station commands (each takes the station options below):\n"
 		"  devices [--port PATH]...   list stations on USB and on the given serial ports\n"
-		"                             with board id, firmware version and state\n"
+		"                             with board id, firmware version, state and the\n"
+		"                             fingerprint of the key the station names (compare\n"
+		"                             it with its label); then this host user's key\n"
 		"  status                     station, state, arm, e-stop chain, storage\n"
 		"  home                       home the arm (waits until homed)\n"
 		"  logs [--seconds N]         print the station's log lines and events as they\n"

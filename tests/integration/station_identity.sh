@@ -3,7 +3,9 @@
 # makes it once (0600 file in a 0700 directory under the store) and prints
 # the same fingerprint every time, equal to the one Python's cryptography +
 # hashlib + base64 compute from the key file; an unsafe key file stops the
-# daemon naming it; the daemon logs the fingerprint at start (emulator).
+# daemon naming it; the daemon logs the fingerprint at start (emulator);
+# scanfit devices and status show it, and devices makes and shows the host
+# user's own key (0600 under $XDG_CONFIG_HOME/scanfit).
 set -u
 B=$(cd "${BUILDDIR:-build}" && pwd)
 D=$B/scanstationd
@@ -28,8 +30,8 @@ m=$(stat -c %a "$key" 2>/dev/null) dm=$(stat -c %a "$T/store/identity" 2>/dev/nu
 [ "$m" = 600 ] && [ "$dm" = 700 ] && pass "key file mode $m, its directory $dm" \
 	|| fail "key file mode '$m', directory '$dm'"
 
-if "$PY" -c 'import cryptography' 2>/dev/null; then
-	ref=$("$PY" - "$key" <<'PY'
+key_fpr() {
+	"$PY" - "$1" <<'PY'
 import base64, hashlib, sys
 from cryptography.hazmat.primitives.asymmetric import x25519
 from cryptography.hazmat.primitives import serialization
@@ -39,7 +41,10 @@ pub = priv.public_key().public_bytes(serialization.Encoding.Raw, serialization.P
 b = base64.b32encode(hashlib.sha256(pub).digest()[:10]).decode()
 print("-".join(b[i:i + 4] for i in range(0, 16, 4)))
 PY
-)
+}
+ref=
+if "$PY" -c 'import cryptography' 2>/dev/null; then
+	ref=$(key_fpr "$key")
 	[ "$ref" = "$f1" ] && pass "the fingerprint equals Python's from the key file ($ref)" \
 		|| fail "fingerprint '$f1', Python says '$ref'"
 else
@@ -63,6 +68,24 @@ if emu_start a --storage "$T/store"; then
 	if grep -q "identity: station key fingerprint $f1\$" "$T/a.daemon.log"; then
 		pass "the daemon logs 'identity: station key fingerprint $f1' at start"
 	else fail "no fingerprint line in the daemon log: $(grep -m2 identity "$T/a.daemon.log")"; fi
+	out=$(XDG_CONFIG_HOME=$T/xdg "$B/scanfit" devices --port "$PORT" 2>"$T/dev.err"); rc=$?
+	hk=$T/xdg/scanfit/identity.key
+	if [ $rc -eq 0 ] && grep -q "^serial $PORT .* key $f1\$" <<<"$out"; then
+		pass "scanfit devices shows the station's key: '$(grep "^serial" <<<"$out" | tr -s ' ')'"
+	else fail "scanfit devices (rc $rc): $out $(cat "$T/dev.err")"; fi
+	hf=$(sed -n 's/^this host user *key \([A-Z2-7-]*\) .*/\1/p' <<<"$out")
+	if [ -n "$hf" ] && [ "$(stat -c %a "$hk" 2>/dev/null)" = 600 ] &&
+		[ "$(stat -c %a "$T/xdg/scanfit")" = 700 ] &&
+		{ [ -z "${ref:-}" ] || [ "$(key_fpr "$hk")" = "$hf" ]; }; then
+		pass "scanfit devices made this host user's key ($hk, 0600) and shows $hf${ref:+ (as Python computes it)}"
+	else fail "host key: '$hf', file $(stat -c %a "$hk" 2>&1), Python '$(key_fpr "$hk" 2>&1)'"; fi
+	hf2=$(XDG_CONFIG_HOME=$T/xdg "$B/scanfit" devices --port "$PORT" 2>/dev/null |
+		sed -n 's/^this host user *key \([A-Z2-7-]*\) .*/\1/p')
+	[ "$hf2" = "$hf" ] && pass "the host user's key is kept: same fingerprint the second time" ||
+		fail "host key changed: '$hf' then '$hf2'"
+	out=$(XDG_CONFIG_HOME=$T/xdg "$B/scanfit" status --port "$PORT" 2>&1)
+	grep -q "^key: *$f1 " <<<"$out" && pass "scanfit status: '$(grep '^key:' <<<"$out")'" ||
+		fail "scanfit status has no key line: $out"
 	emu_stop
 	emu_start b --storage "$T/store2" >/dev/null && {
 		grep -q "identity: station key fingerprint [A-Z2-7-]* (new key: put this on the station's label)" \

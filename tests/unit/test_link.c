@@ -55,13 +55,18 @@ static void test_handshake_and_calls(void **state)
 	struct link_peer peer;
 	struct msg req = MSG_INIT(INFO_GET), *rep;
 	struct link_stats st;
+	uint8_t skey[32];
 
 	(void)state;
 	hc.caps = LINK_CAP_ZSTD;
 	sc.caps = LINK_CAP_ZSTD;
 	sc.board_id = "rpi4-test";
 	sc.firmware = "9.9.9";
+	for (int i = 0; i < 32; i++)
+		skey[i] = (uint8_t)(0xA0 + i);
+	sc.static_key = skey;
 	pair_open(&p, &hc, &sc);
+	memset(skey, 0, sizeof(skey));	/* the link keeps its own copy */
 	assert_int_equal(tstation_start(&p.ts, p.station, "s1", NULL), 0);
 	assert_int_equal(link_wait_connected(p.host, 5000, &eb), 0);
 	assert_int_equal(link_get_peer(p.host, &peer), 0);
@@ -71,6 +76,11 @@ static void test_handshake_and_calls(void **state)
 	assert_int_equal(peer.role, MSG_ROLE_STATION);
 	assert_int_equal(peer.caps, LINK_CAP_ZSTD);
 	assert_true(peer.table_hash == msg_table_hash());
+	assert_true(peer.has_static_key);
+	for (int i = 0; i < 32; i++)
+		assert_int_equal(peer.static_key[i], 0xA0 + i);
+	assert_int_equal(link_get_peer(p.station, &peer), 0);
+	assert_false(peer.has_static_key);	/* the host named none */
 	assert_int_equal(link_call(p.host, &req, MSG_INFO, &rep, 5000, &eb), 0);
 	assert_string_equal(rep->u.info.board_id, "test-board");
 	assert_int_equal(rep->u.info.caps, LINK_CAP_ZSTD);
@@ -256,6 +266,59 @@ static int raw_expect(struct raw *r, uint8_t type, uint8_t *out, size_t cap)
 		}
 	}
 	return -1;
+}
+
+/* A HELLO whose static_key is neither "" nor 64 hex digits is refused. */
+static void test_refuse_malformed_static_key(void **state)
+{
+	static const char *bad[] = {
+		"abcd",
+		"zz00000000000000000000000000000000000000000000000000000000000000",
+		"00000000000000000000000000000000000000000000000000000000000000 0",
+	};
+	struct link_config sc = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	struct errbuf eb = { { 0 } };
+
+	(void)state;
+	for (size_t k = 0; k < sizeof(bad) / sizeof(bad[0]); k++) {
+		struct msg hello = MSG_INIT(HELLO), m;
+		uint8_t buf[4096];
+		struct raw r;
+		struct link *st;
+		int sv[2];
+		long n;
+
+		assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
+		st = link_open(transport_fd_new(sv[0], sv[0], "station"), &sc, &eb);
+		assert_non_null(st);
+		r.fd = sv[1];
+		r.dec = frame_decoder_new();
+		r.session = 0x4242;
+		hello.u.hello.proto_major = PROTO_MAJOR;
+		hello.u.hello.proto_minor = PROTO_MINOR;
+		hello.u.hello.table_hash = msg_table_hash();
+		hello.u.hello.role = MSG_ROLE_HOST;
+		hello.u.hello.max_payload = 4096;
+		hello.u.hello.session = 0x10004242;
+		hello.u.hello.firmware = "raw";
+		hello.u.hello.static_key = bad[k];
+		n = msg_encode(&hello, buf, sizeof(buf), &eb);
+		assert_true(n > 0);
+		raw_send(&r, FRAME_SYN, 0, 0, buf, (size_t)n);
+		n = raw_expect(&r, FRAME_REFUSE, buf, sizeof(buf));
+		assert_true(n > 0);
+		assert_int_equal(msg_decode(buf, (size_t)n, &m, &eb), 0);
+		assert_int_equal(m.u.error.code, MSG_ERR_INCOMPATIBLE);
+		assert_non_null(strstr(m.u.error.text, "malformed static key"));
+		if (k == 0)
+			printf("checked: refusal text \"%s\"\n", m.u.error.text);
+		link_close(st);
+		frame_decoder_free(r.dec);
+		close(sv[1]);
+	}
+	printf("checked: HELLO static_key of 4 digits, a non-hex digit, a space: REFUSE "
+	       "INCOMPATIBLE 'malformed static key'; a station's key reaches the host's peer "
+	       "info byte for byte (test_handshake_and_calls)\n");
 }
 
 static void test_bad_messages_and_sequence(void **state)
@@ -458,6 +521,7 @@ int main(void)
 		cmocka_unit_test(test_handshake_and_calls),
 		cmocka_unit_test(test_events),
 		cmocka_unit_test(test_refuse_incompatible),
+		cmocka_unit_test(test_refuse_malformed_static_key),
 		cmocka_unit_test(test_bad_messages_and_sequence),
 		cmocka_unit_test(test_error_rate_estimate),
 		cmocka_unit_test(test_send_without_session),
