@@ -12,6 +12,8 @@
 
 #include <sodium.h>
 
+int (*identity_link)(const char *from, const char *to) = link;
+
 #define KEY_FILE_MAX 1024	/* a key file is ~110 bytes; more is not ours */
 #define KEY_WORD     "x25519-private "
 #define KEY_HEADER   "# scanstation identity: X25519 private key (secret; mode 0600)\n"
@@ -194,7 +196,8 @@ static int fsync_dir(const char *dir)
 }
 
 /* Writes a fresh key to a temporary file, fsyncs it and links it into place
- * (link fails with EEXIST rather than replace a file another process made).
+ * (link fails with EEXIST rather than replace a file another process made;
+ * where there are no hard links, renameat2 RENAME_NOREPLACE does the same).
  * 1 if our key went into place, 0 if another was there first, or -errno. */
 static int create_key(const char *dir, const char *path, struct errbuf *eb)
 {
@@ -224,11 +227,20 @@ static int create_key(const char *dir, const char *path, struct errbuf *eb)
 		goto out;
 	}
 	close(fd);
-	if (link(tmp, path) == 0)
+	if (identity_link(tmp, path) == 0) {
 		made = 1;
-	else if (errno != EEXIST)
+	} else if (errno == EPERM || errno == ENOSYS || errno == EOPNOTSUPP || errno == EMLINK) {
+		/* no hard links here (FAT, some FUSE file systems): a rename that
+		 * refuses to replace is as atomic and as race-free */
+		if (renameat2(AT_FDCWD, tmp, AT_FDCWD, path, RENAME_NOREPLACE) == 0)
+			made = 1;
+		else if (errno != EEXIST)
+			rc = errbuf_set(eb, -errno, "%s: cannot create (the file system has neither "
+					"hard links nor no-replace renames): %s", path, strerror(errno));
+	} else if (errno != EEXIST) {
 		rc = errbuf_set(eb, -errno, "%s: cannot create: %s", path, strerror(errno));
-	unlink(tmp);
+	}
+	unlink(tmp);	/* after a rename: gone already, ENOENT */
 	if (rc == 0 && (rc = fsync_dir(dir)) < 0)
 		rc = errbuf_set(eb, rc, "%s: fsync: %s", dir, strerror(-rc));
 out:

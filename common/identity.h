@@ -37,6 +37,10 @@ int identity_load(const char *path, struct noise_keypair *kp, struct errbuf *eb)
 /* The fingerprint of a public key, "XXXX-XXXX-XXXX-XXXX". */
 void identity_fingerprint(const uint8_t pub[NOISE_KEY_LEN], char out[IDENTITY_FPR_LEN]);
 
+/* Test seam: the call that links a finished key file into place (link(2));
+ * a test sets it to fail as on a file system without hard links. */
+extern int (*identity_link)(const char *from, const char *to);
+
 /* The host user's scanfit configuration directory: $XDG_CONFIG_HOME/scanfit
  * if that is an absolute path (the XDG rule), else $HOME/.config/scanfit.
  * 0, or -ENOENT when neither variable is usable, -ENAMETOOLONG. */

@@ -96,16 +96,73 @@ static void test_create_then_load(void **state)
 	       "temporary file left\n");
 }
 
+static int calls_to_link;
+
+/* As on FAT or a FUSE file system without link(). */
+static int no_hard_links(const char *from, const char *to)
+{
+	(void)from;
+	(void)to;
+	calls_to_link++;
+	errno = EPERM;
+	return -1;
+}
+
+/* N processes make the key at once; returns how many said they made it. */
+static int race(const char *t, uint8_t pub[32]);
+
 static void test_concurrent_first_start(void **state)
 {
-	enum { N = 6 };
 	char *t = tmpdir();
+	uint8_t pub[32];
+	int made;
+
+	(void)state;
+	made = race(t, pub);
+	assert_int_equal(made, 1);
+	rmtree(t);
+	free(t);
+	printf("checked: 6 processes starting at once all load one key, and exactly one says "
+	       "it created it\n");
+}
+
+static void test_no_hard_links(void **state)
+{
+	char *t = tmpdir(), path[600];
+	struct noise_keypair kp;
+	uint8_t pub[32];
+	struct stat sb;
+	int made, created = 0;
+
+	(void)state;
+	identity_link = no_hard_links;
+	calls_to_link = 0;
+	assert_int_equal(identity_load_or_create(t, IDENTITY_STATION_KEY, &kp, &created, NULL), 0);
+	assert_int_equal(created, 1);
+	assert_int_equal(calls_to_link, 1);
+	snprintf(path, sizeof(path), "%s/%s", t, IDENTITY_STATION_KEY);
+	assert_int_equal(stat(path, &sb), 0);
+	assert_int_equal(sb.st_mode & 07777, 0600);
+	rmtree(t);
+	free(t);
+	t = tmpdir();
+	made = race(t, pub);
+	identity_link = link;
+	assert_int_equal(made, 1);
+	rmtree(t);
+	free(t);
+	printf("checked: with link() failing EPERM (no hard links) the key is still made, 0600, "
+	       "by a no-replace rename, and 6 racing first starts still agree on one key\n");
+}
+
+static int race(const char *t, uint8_t pub[32])
+{
+	enum { N = 6 };
 	int fds[N][2];
 	pid_t pids[N];
 	uint8_t pubs[N][32];
 	int made = 0;
 
-	(void)state;
 	for (int i = 0; i < N; i++) {
 		assert_int_equal(pipe(fds[i]), 0);
 		pids[i] = fork();
@@ -136,11 +193,15 @@ static void test_concurrent_first_start(void **state)
 	}
 	for (int i = 1; i < N; i++)
 		assert_memory_equal(pubs[i], pubs[0], 32);
-	assert_int_equal(made, 1);
-	rmtree(t);
-	free(t);
-	printf("checked: %d processes starting at once all load one key, and exactly one says "
-	       "it created it\n", N);
+	memcpy(pub, pubs[0], 32);
+	/* no temporary left behind by the losers */
+	{
+		char cmd[600];
+
+		snprintf(cmd, sizeof(cmd), "ls -A '%s' | grep -q '^\\.tmp'", t);
+		assert_int_not_equal(system(cmd), 0);
+	}
+	return made;
 }
 
 static void expect_refused(const char *dir, const char *path, const char *text, mode_t mode,
@@ -259,6 +320,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_create_then_load),
 		cmocka_unit_test(test_concurrent_first_start),
+		cmocka_unit_test(test_no_hard_links),
 		cmocka_unit_test(test_unsafe_and_malformed_files_refused),
 		cmocka_unit_test(test_fingerprint),
 		cmocka_unit_test(test_host_dir),
