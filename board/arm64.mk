@@ -13,7 +13,7 @@
 DEPS_DEB_ARM64 := gcc-aarch64-linux-gnu qemu-user libc6:arm64 \
 	libgpiod-dev:arm64 libinih-dev:arm64 libsystemd-dev:arm64 libzstd-dev:arm64 \
 	libssl-dev:arm64 libcjson-dev:arm64 zlib1g-dev:arm64 libseccomp-dev:arm64 \
-	libcmocka-dev:arm64
+	libcmocka-dev:arm64 libsodium-dev:arm64
 
 ifeq ($(ARCH),arm64)
 CROSS_COMPILE ?= aarch64-linux-gnu-
