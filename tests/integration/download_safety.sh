@@ -68,7 +68,9 @@ sleep 1
 t0=$(date +%s.%N)
 out=$("$SF" status --port "$PA" 2>&1); rc=$?
 dt=$(echo "$(date +%s.%N) - $t0" | bc)
-if [ $rc -eq 4 ] && echo "$out" | grep -q "port in use by PID $holder\$" && [ "$(echo "$dt < 3" | bc)" = 1 ]; then
+# "at once": before the 5 s connect timeout (DEFAULT_CONNECT_MS) a wait would run into
+# (3.45 s was seen once for the whole command under a load average of 10)
+if [ $rc -eq 4 ] && echo "$out" | grep -q "port in use by PID $holder\$" && [ "$(echo "$dt < 4.5" | bc)" = 1 ]; then
 	pass "second client refused in $dt s: $out"
 else
 	fail "second client: exit $rc after $dt s (want 4, 'port in use by PID $holder'): $out"
