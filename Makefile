@@ -28,7 +28,7 @@ DEPS_DEB := build-essential pkg-config clang libclang-rt-14-dev \
 	libsystemd-dev libcmocka-dev python3 python3-scipy python3-numpy \
 	python-matplotlib-data libdlib-dev libdlib-data libblas-dev liblapack-dev \
 	libjpeg-dev libpng-dev jq libsuitesparse-dev libsqlite3-dev sqlite3 libpq-dev postgresql \
-	postgresql-common libseccomp-dev
+	postgresql-common libseccomp-dev python3-onnx libopencv-dnn-dev
 # npm packages used by tests (installed under $(BUILDDIR)/npm).
 DEPS_NPM := gltf-validator@2.0.0-dev.3.10
 
@@ -117,6 +117,7 @@ deps:
 			mkdir -p $(BUILDDIR)/npm && npm install --silent --no-audit --no-fund --prefix $(BUILDDIR)/npm $(DEPS_NPM) || exit 1; \
 		else echo "make deps: npm not found (needed for the glTF validator test)"; exit 1; fi; \
 	fi
+	@host/landmarks/model/fetch_model.sh $(MODELDIR) $(MODELDIR)/.cache
 	@echo "make deps: all dependencies present"
 
 ## test: build and run every test, normally and with ASan+UBSan, then the fuzzers briefly

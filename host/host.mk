@@ -21,6 +21,22 @@ ifeq ($(USE_DLIB)$(HAVE_DLIB),10)
 $(error WITH_DLIB=1 but pkg-config does not find dlib-1 (apt-get install libdlib-dev))
 endif
 
+# WITH_MEDIAPIPE=auto|0|1: the licence-clean face landmark network through
+# OpenCV 4.6 dnn (host/landmarks/landmarks_mp_opencv.cpp), or none
+# (landmarks_mp_none.c). Debian's OpenCV ships no pkg-config file, hence
+# the header test. Its model lives in MODELDIR (git-ignored): `make deps`
+# extracts face_landmark.tflite there (host/landmarks/model/fetch_model.sh)
+# and the build converts it to ONNX.
+WITH_MEDIAPIPE ?= auto
+MODELDIR ?= $(abspath models)
+OPENCV_INC := /usr/include/opencv4
+HAVE_OPENCV_DNN := $(if $(wildcard $(OPENCV_INC)/opencv2/dnn.hpp),1,0)
+USE_MEDIAPIPE := $(if $(filter auto,$(WITH_MEDIAPIPE)),$(HAVE_OPENCV_DNN),$(WITH_MEDIAPIPE))
+ifeq ($(USE_MEDIAPIPE)$(HAVE_OPENCV_DNN),10)
+$(error WITH_MEDIAPIPE=1 but $(OPENCV_INC)/opencv2/dnn.hpp is missing (apt-get install libopencv-dnn-dev))
+endif
+MP_ONNX := $(MODELDIR)/face_landmark.onnx
+
 HOST_PKGS := assimp egl glesv2 libusb-1.0 sqlite3 libpq
 HOST_CLI_SRCS := $(wildcard host/cli/*.c)
 HOST_SRCS := $(filter-out $(HOST_CLI_SRCS),$(wildcard host/*/*.c host/*/*.cpp))
@@ -30,8 +46,27 @@ HOST_SRCS := $(filter-out host/landmarks/landmarks_none.c,$(HOST_SRCS))
 else
 HOST_SRCS := $(filter-out host/landmarks/landmarks_dlib.cpp,$(HOST_SRCS))
 endif
+ifeq ($(USE_MEDIAPIPE),1)
+HOST_SRCS := $(filter-out host/landmarks/landmarks_mp_none.c,$(HOST_SRCS))
+$(OBJDIR)/host/landmarks/landmarks_mp_opencv.o: EXTRA_CXXFLAGS += -isystem $(OPENCV_INC) \
+	-DLANDMARKS_MP_TREE_DIR='"$(MODELDIR)"'
+MP_LIBS := -lopencv_dnn -lopencv_core
+else
+HOST_SRCS := $(filter-out host/landmarks/landmarks_mp_opencv.cpp,$(HOST_SRCS))
+endif
 CPPFLAGS  += $(call pkg_cflags,$(HOST_PKGS))
-HOST_LIBS := $(call pkg_libs,$(HOST_PKGS)) -lcholmod -lstdc++
+HOST_LIBS := $(call pkg_libs,$(HOST_PKGS)) $(MP_LIBS) -lcholmod -lstdc++
+
+# The network's build-time conversion (only once make deps has fetched it).
+$(MP_ONNX): $(MODELDIR)/face_landmark.tflite host/landmarks/model/tflite2onnx.py
+	$(if $(Q),@echo "  ONNX    $@")
+	$(Q)/usr/bin/python3 host/landmarks/model/tflite2onnx.py $< $@.tmp && mv $@.tmp $@
+ifeq ($(USE_MEDIAPIPE),1)
+ifneq ($(wildcard $(MODELDIR)/face_landmark.tflite),)
+all: $(MP_ONNX)
+$(BUILDDIR)/scanfit: | $(MP_ONNX)
+endif
+endif
 LIBHOST   := $(BUILDDIR)/libhost.a
 
 # The landmark basis of the built-in head's proportions is generated at

@@ -1,4 +1,4 @@
-/* cli_landmarks.c - scanfit landmarks: suggest the 68 face landmarks on a texture with dlib (optional). */
+/* cli_landmarks.c - scanfit landmarks: suggest the 68 face landmarks on a texture (MediaPipe by default, dlib for comparison). */
 #include <errno.h>
 #include <getopt.h>
 #include <stdio.h>
@@ -13,32 +13,40 @@
 
 static const char landmarks_usage[] =
 	"SYNOPSIS\n"
-	"    scanfit landmarks TEXTURE [--meta F | --no-meta] [--out FILE.json]\n\n"
-	"    Detects the most confident face with dlib and prints its 68 landmarks\n"
-	"    (Multi-PIE order, texture pixels). Needs a build with dlib and its\n"
-	"    68-point model; NOTE: that model's licence excludes commercial use.\n"
-	"    Without them: exit 6 and a message; mark correspondences by hand.\n"
-	"    On a 360-degree scan (metadata found beside TEXTURE as for 'fit', or\n"
-	"    --meta) the subject's front is turned to the middle for detection.\n"
-	"        --meta F     scan metadata JSON; --no-meta: treat TEXTURE as a photo\n"
+	"    scanfit landmarks TEXTURE [--meta F | --no-meta] [--detector D] [--out FILE.json]\n\n"
+	"    Finds the one face in TEXTURE and prints its 68 landmarks (Multi-PIE\n"
+	"    order, texture pixels) with a confidence. The default detector is\n"
+	"    MediaPipe's face landmark model (Apache-2.0; `make deps` installs it):\n"
+	"    on a 360-degree scan (metadata found beside TEXTURE as for 'fit', or\n"
+	"    --meta) it looks at virtual frontal camera views of the scan and maps\n"
+	"    the points back to the texture; a photo is used as it is.\n"
+	"    Below a confidence of 0.9 the points are flagged as doubtful.\n"
+	"    No face, several faces or a too small face: exit 7, no points.\n"
+	"    Model or runtime missing: exit 6; mark correspondences by hand.\n"
+	"        --meta F       scan metadata JSON; --no-meta: treat TEXTURE as a photo\n"
+	"        --detector D   mediapipe (default) or dlib, for comparison only: its\n"
+	"                       68-point model's licence excludes commercial use\n"
 	"    -o, --out FILE   write the points as a correspondence file\n"
 	"                     ({\"correspondences\": [{\"landmark\", \"x\", \"y\"}...]}),\n"
 	"                     usable by 'scanfit fit --correspondences'\n";
 
 static char *landmarks_json(const char *tex, const struct image *img,
-			    const struct landmarks_result *r)
+			    const struct landmarks_result *r, enum landmarks_detector d)
 {
 	cJSON *o = cJSON_CreateObject(), *a;
 	char *txt;
 
 	if (!o)
 		return NULL;
-	cJSON_AddStringToObject(o, "source", "dlib 68-point shape predictor (non-commercial)");
+	cJSON_AddStringToObject(o, "detector", landmarks_detector_name(d));
+	cJSON_AddStringToObject(o, "source", landmarks_detector_source(d));
 	cJSON_AddStringToObject(o, "texture", tex);
 	cJSON_AddNumberToObject(o, "width", img->width);
 	cJSON_AddNumberToObject(o, "height", img->height);
 	cJSON_AddNumberToObject(o, "faces", r->nfaces);
 	cJSON_AddNumberToObject(o, "score", r->confidence);
+	cJSON_AddNumberToObject(o, "confidence", r->confidence);
+	cJSON_AddBoolToObject(o, "low_confidence", r->confidence < LANDMARKS_LOW_CONFIDENCE);
 	a = cJSON_AddArrayToObject(o, "face_box");
 	for (int i = 0; a && i < 4; i++)
 		cJSON_AddItemToArray(a, cJSON_CreateNumber(r->box[i]));
@@ -85,10 +93,12 @@ static int landmarks_run(int argc, char **argv)
 		{ "out", required_argument, NULL, 'o' },
 		{ "meta", required_argument, NULL, 'M' },
 		{ "no-meta", no_argument, NULL, 'N' },
+		{ "detector", required_argument, NULL, 'D' },
 		{ 0 }
 	};
 	const char *out = NULL, *meta = NULL;
 	int no_meta = 0;
+	enum landmarks_detector det = LANDMARKS_DETECTOR_DEFAULT;
 	struct session *s;
 	struct landmarks_result r;
 	struct image img = { 0 };
@@ -103,12 +113,15 @@ static int landmarks_run(int argc, char **argv)
 			meta = optarg;
 		else if (c == 'N')
 			no_meta = 1;
-		else
+		else if (c == 'D') {
+			if (landmarks_detector_parse(optarg, &det))
+				return cli_usage_error("landmarks", "--detector: 'mediapipe' or 'dlib'");
+		} else
 			return cli_usage_error("landmarks", "bad option");
 	}
 	if (optind + 1 != argc)
 		return cli_usage_error("landmarks", "expected exactly one TEXTURE");
-	if (!strcmp(landmarks_backend(), "none"))
+	if (det == LANDMARKS_DLIB && !strcmp(landmarks_backend(), "none"))
 		return cli_error("landmarks", CLI_EXIT_UNAVAILABLE, "automatic landmarks are not "
 				 "available: this scanfit was built without dlib (WITH_DLIB=0 or "
 				 "libdlib-dev missing); mark correspondences by hand");
@@ -120,16 +133,20 @@ static int landmarks_run(int argc, char **argv)
 		session_free(s);
 		return cli_error("landmarks", cli_exit_for_input(rc), "%s", eb.msg);
 	}
-	rc = landmarks_detect_scan(&s->texture, s->has_meta ? &s->meta : NULL, NULL, &r, &eb);
+	rc = landmarks_find(det, &s->texture, s->has_meta ? &s->meta : NULL, &r, &eb);
 	img = s->texture;
 	memset(&s->texture, 0, sizeof(s->texture));
 	session_free(s);
 	if (rc) {
 		image_free(&img);
 		return cli_error("landmarks", rc == -ENOENT || rc == -ENOTSUP ? CLI_EXIT_UNAVAILABLE
-				 : rc == -ESRCH ? CLI_EXIT_FIT : CLI_EXIT_FAIL, "%s", eb.msg);
+				 : rc == -ESRCH || rc == -EEXIST || rc == -ERANGE ? CLI_EXIT_FIT
+				 : CLI_EXIT_FAIL, "%s", eb.msg);
 	}
-	txt = landmarks_json(argv[optind], &img, &r);
+	if (r.confidence < LANDMARKS_LOW_CONFIDENCE)
+		fprintf(stderr, "scanfit landmarks: warning: low confidence %.2f (< %.2f): check "
+			"every point before using them\n", r.confidence, LANDMARKS_LOW_CONFIDENCE);
+	txt = landmarks_json(argv[optind], &img, &r, det);
 	image_free(&img);
 	if (!txt)
 		return cli_error("landmarks", CLI_EXIT_FAIL, "out of memory");
@@ -151,5 +168,5 @@ static int landmarks_run(int argc, char **argv)
 }
 
 CLI_COMMAND(landmarks, .name = "landmarks", .run = landmarks_run,
-	    .summary = "suggest the 68 face landmarks on a texture (dlib, optional)",
+	    .summary = "suggest the 68 face landmarks on a texture (MediaPipe; dlib to compare)",
 	    .usage = landmarks_usage, .order = 20)

@@ -1,10 +1,16 @@
-/* landmarks.h - optional automatic 68-point face landmark suggestion on a texture.
+/* landmarks.h - automatic 68-point face landmark suggestion on a texture.
  *
- * Backends chosen at build time (WITH_DLIB in host/host.mk): landmarks_dlib.cpp
- * (dlib's HOG frontal face detector + the 68-point shape predictor of
- * Debian's libdlib-data) or landmarks_none.c. The predictor's licence
- * excludes commercial use (its training data), so nothing in the product
- * depends on it: correspondences can always be given by hand.
+ * Two detectors, chosen per call (landmarks_find):
+ * - mediapipe (the default): MediaPipe's 468-point face landmark network
+ *   (Apache-2.0; landmarks_mediapipe.c, run by OpenCV dnn in
+ *   landmarks_mp_opencv.cpp), on virtual camera views of a 360-degree scan
+ *   (landmarks_view.h), mapped to the 68 by landmarks_mp68.h;
+ * - dlib, for comparison only: dlib's HOG frontal face detector + the
+ *   68-point shape predictor of Debian's libdlib-data (landmarks_dlib.cpp,
+ *   or landmarks_none.c without dlib, WITH_DLIB in host/host.mk), on the
+ *   scan's unwrap (landmarks_scan.c). Its licence excludes commercial use
+ *   (its training data), so nothing in the product depends on it.
+ * Correspondences can always be given by hand.
  *
  * Points are in texture pixels (x right, y down, common/image.h) in the
  * Multi-PIE 68-point order, 0-based, the same ids as annot.h's landmarks.
@@ -33,9 +39,35 @@ struct landmarks_result {
 	double box[4];			/* face box: left, top, right, bottom */
 	double confidence;		/* detector score of the chosen face */
 	int nfaces;			/* faces found; the most confident is used */
+	double view_yaw_deg;		/* mediapipe on a scan: the virtual camera's yaw */
 };
 
-/* "dlib" or "none". */
+enum landmarks_detector { LANDMARKS_MEDIAPIPE = 0, LANDMARKS_DLIB };
+#define LANDMARKS_DETECTOR_DEFAULT LANDMARKS_MEDIAPIPE
+/* Below this confidence (mediapipe: face presence probability) points are
+ * flagged as doubtful to the user, never used silently. */
+#define LANDMARKS_LOW_CONFIDENCE 0.9
+
+/* "mediapipe" / "dlib"; parse returns -EINVAL for other names. */
+const char *landmarks_detector_name(enum landmarks_detector d);
+int landmarks_detector_parse(const char *name, enum landmarks_detector *d);
+/* One line describing the detector's model and licence. */
+const char *landmarks_detector_source(enum landmarks_detector d);
+
+/* The 68 landmarks of the one face in img (a photo, or a scan texture with
+ * its metadata meta) with detector d, in texture pixels. Returns 0,
+ * -ENOTSUP (detector not built in), -ENOENT (no model file), -ESRCH (no
+ * face), -EEXIST (more than one face), -ERANGE (face too small), -EINVAL
+ * (bad image or model), -ENOMEM; eb says which in words. */
+int landmarks_find(enum landmarks_detector d, const struct image *img,
+		   const struct scan_meta *meta, struct landmarks_result *out,
+		   struct errbuf *eb);
+
+/* The mediapipe detector itself (landmarks_mediapipe.c). */
+int landmarks_mp_detect(const struct image *img, const struct scan_meta *meta,
+			struct landmarks_result *out, struct errbuf *eb);
+
+/* The dlib backend: "dlib" or "none". */
 const char *landmarks_backend(void);
 
 /* Finds the predictor: $SCANFIT_DLIB_MODEL, else the default path; when only

@@ -16,6 +16,7 @@
 #include "host/mesh/mesh_io.h"
 #include "tests/support/emu_run.h"
 #include "tests/support/fit_truth.h"
+#include "tests/support/fit_truth_portrait.h"
 
 #define EMU_SCAN_TIMEOUT_S 120	/* boot, homing and one revolution */
 
@@ -29,7 +30,8 @@ static void usage(FILE *f)
 		"\n"
 		"SYNOPSIS\n"
 		"    fit_truth --kind headgen|ict --seed N --out DIR [--shared DIR] [--columns N]\n"
-		"              [--scan expected|emulator]\n"
+		"              [--scan expected|emulator] [--portrait IMAGE --portrait-points F]\n"
+		"              [--yaw DEG]\n"
 		"    fit_truth --check DIR [--texture T] [--tolerance PX] [--verbose]\n"
 		"\n"
 		"    Writes into DIR (created if needed):\n"
@@ -73,6 +75,13 @@ static void usage(FILE *f)
 		"                    texture.png and scan.json are what the station stored, the\n"
 		"                    perfect scan goes to texture_expected.png and\n"
 		"                    scan_expected.json\n"
+		"    --portrait IMAGE  the subject wears this face photo instead of dots: warped\n"
+		"                    (thin-plate spline) so that the 68 points of F fall on\n"
+		"                    the mesh's 68 landmark vertices\n"
+		"    --portrait-points F  the photo's 68 points (photo pixels): a correspondence\n"
+		"                    file {\"correspondences\": [{\"landmark\", \"x\", \"y\"}...]}\n"
+		"                    (e.g. scanfit landmarks --no-meta IMAGE --out F)\n"
+		"    --yaw DEG       the seated subject turned by DEG (-45..45; + toward its left)\n"
 		"    --check DIR     check DIR's truth against a scan's dots (see above)\n"
 		"    --texture T     the scan to check (default DIR/texture.png)\n"
 		"    --tolerance PX  largest dot offset accepted (default 1.0)\n"
@@ -292,6 +301,51 @@ static int check_dots(const char *dir, const char *texture, double tol, bool ver
 	return rc;
 }
 
+/* --portrait: the photo and its points (a correspondence file) -> tex. */
+static int paint_portrait(const struct fit_truth_subject *s, const char *photo_path,
+			  const char *pts_path, struct image *tex)
+{
+	struct errbuf eb = { { 0 } };
+	struct image photo = { 0 };
+	double pts[ANNOT_LANDMARKS][2];
+	int seen[ANNOT_LANDMARKS] = { 0 }, n = 0, rc;
+	char *buf = NULL;
+	size_t len;
+	const cJSON *e;
+
+	if (image_load(photo_path, &photo, &eb) || mesh_io_read_file(pts_path, 1 << 24, &buf, &len, &eb)) {
+		fprintf(stderr, "fit_truth: %s\n", eb.msg);
+		image_free(&photo);
+		return -EIO;
+	}
+	cJSON *j = cJSON_ParseWithLength(buf, len);
+	free(buf);
+	cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(j, "correspondences")) {
+		const cJSON *l = cJSON_GetObjectItemCaseSensitive(e, "landmark");
+		const cJSON *x = cJSON_GetObjectItemCaseSensitive(e, "x");
+		const cJSON *y = cJSON_GetObjectItemCaseSensitive(e, "y");
+		if (!cJSON_IsNumber(l) || !cJSON_IsNumber(x) || !cJSON_IsNumber(y) ||
+		    l->valueint < 0 || l->valueint >= ANNOT_LANDMARKS || seen[l->valueint])
+			continue;
+		pts[l->valueint][0] = x->valuedouble;
+		pts[l->valueint][1] = y->valuedouble;
+		seen[l->valueint] = 1;
+		n++;
+	}
+	cJSON_Delete(j);
+	if (n != ANNOT_LANDMARKS) {
+		fprintf(stderr, "fit_truth: %s: %d of the 68 landmarks (all needed)\n", pts_path, n);
+		image_free(&photo);
+		return -EINVAL;
+	}
+	rc = fit_truth_paint_portrait(s, &photo, pts, FIT_TRUTH_TEX_SIZE, tex);
+	if (rc)
+		fprintf(stderr, "fit_truth: %s: cannot warp the photo onto the subject: %s\n",
+			photo_path, strerror(-rc));
+	image_free(&photo);
+	return rc;
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -300,7 +354,11 @@ int main(int argc, char **argv)
 		{ "columns", required_argument, NULL, 'c' }, { "help", no_argument, NULL, 'h' },
 		{ "check", required_argument, NULL, 'C' }, { "texture", required_argument, NULL, 'T' },
 		{ "tolerance", required_argument, NULL, 'L' }, { "scan", required_argument, NULL, 'E' }, { "verbose", no_argument, NULL, 'v' },
+		{ "portrait", required_argument, NULL, 'P' }, { "portrait-points", required_argument, NULL, 'Q' },
+		{ "yaw", required_argument, NULL, 'Y' },
 		{ 0 } };
+	const char *portrait = NULL, *portrait_pts = NULL;
+	double yaw = 0;
 	const char *kind = NULL, *out = NULL, *shared = NULL, *check = NULL, *texture = NULL;
 	double tol = 1.0;
 	bool verbose = false, use_emu = false;
@@ -339,6 +397,15 @@ int main(int argc, char **argv)
 			use_emu = !strcmp(optarg, "emulator");
 			break;
 		case 'v': verbose = true; break;
+		case 'P': portrait = optarg; break;
+		case 'Q': portrait_pts = optarg; break;
+		case 'Y':
+			yaw = strtod(optarg, &end);
+			if (*end || !(yaw >= -45 && yaw <= 45)) {
+				fprintf(stderr, "fit_truth: --yaw %s: not a number -45..45\n", optarg);
+				return 2;
+			}
+			break;
 		case 'T': texture = optarg; break;
 		case 'L':
 			tol = strtod(optarg, &end);
@@ -357,6 +424,10 @@ int main(int argc, char **argv)
 	    (strcmp(kind, "headgen") && strcmp(kind, "ict"))) {
 		fprintf(stderr, "fit_truth: need --kind headgen|ict, --seed N and --out DIR "
 			"(fit_truth --help)\n");
+		return 2;
+	}
+	if (!portrait != !portrait_pts) {
+		fprintf(stderr, "fit_truth: --portrait and --portrait-points go together\n");
 		return 2;
 	}
 	if (mkdir(out, 0755) && errno != EEXIST) {
@@ -393,8 +464,15 @@ int main(int argc, char **argv)
 	rc = -1;
 	fprintf(stderr, "fit_truth: %s subject %lu: %u vertices, %u triangles\n", kind, seed,
 		s.mesh.nverts, s.mesh.ntris);
-	if (fit_truth_write_obj(obj, &s.mesh, &eb) || fit_truth_paint(&s, FIT_TRUTH_TEX_SIZE, &tex) ||
-	    image_save(png, &tex, &eb))
+	if (portrait) {
+		if (paint_portrait(&s, portrait, portrait_pts, &tex))
+			goto out;
+	} else if (fit_truth_paint(&s, FIT_TRUTH_TEX_SIZE, &tex)) {
+		goto out;
+	}
+	if (yaw != 0)
+		fit_truth_turn(&s, yaw);
+	if (fit_truth_write_obj(obj, &s.mesh, &eb) || image_save(png, &tex, &eb))
 		goto out;
 	subj = emu_subject_mesh_new(obj, png, 1200, &eb);
 	if (!subj)
