@@ -19,7 +19,7 @@
 static const char fit_usage[] =
 	"SYNOPSIS\n"
 	"    scanfit fit [--model M [--annotations A]] --texture T [--meta F]\n"
-	"                [--correspondences C | --auto] [--param CURVE.NAME=V]...\n"
+	"                [--correspondences C | --auto [--detector D]] [--param CURVE.NAME=V]...\n"
 	"                [--stages LIST] [--huber MM] --out SESSION [--json]\n\n"
 	"    Fits the model to the texture and saves the session.\n"
 	"    -m, --model M            model file (OBJ, PLY, glTF, thesis .txt...; its\n"
@@ -33,8 +33,13 @@ static const char fit_usage[] =
 	"                             write); without it T is treated as a plain photo\n"
 	"        --no-meta            ignore any scan metadata beside T\n"
 	"    -c, --correspondences C  correspondence file (format below)\n"
-	"        --auto               suggest the 68 landmarks with dlib and use them\n"
-	"                             (see AUTOMATIC LANDMARKS: not for commercial use)\n"
+	"        --auto               find the 68 landmarks automatically and use them\n"
+	"                             (MediaPipe's Apache-2.0 face landmark model on\n"
+	"                             virtual frontal views of a scan; as 'scanfit\n"
+	"                             landmarks'); refused (exit 7) below a confidence\n"
+	"                             of 0.9: check them with 'scanfit landmarks'\n"
+	"        --detector D         mediapipe (default) or dlib: for comparison only,\n"
+	"                             its model's licence excludes commercial use\n"
 	"    -p, --param CURVE.NAME=V override a template parameter: CURVE is a curve\n"
 	"                             (mouth_upper1 .. eye_left_lower) with NAME w_rel or\n"
 	"                             h_rel, or an organ (mouth, eye_right, eye_left) with\n"
@@ -77,6 +82,7 @@ struct fit_opts {
 	const char *model, *annot, *texture, *meta, *corr, *out, *stages;
 	double huber;
 	int no_meta, autolm, json;
+	enum landmarks_detector detector;
 };
 
 /* "mouth_upper1.w_rel=0.3" -> session_set_tparam. */
@@ -101,16 +107,21 @@ static int fit_param(struct session *s, const char *arg)
 	return 0;
 }
 
-/* dlib's 68 points -> correspondences through the model's landmark ids. */
-static int fit_auto(struct session *s, struct errbuf *eb)
+/* The detector's 68 points -> correspondences through the model's landmark
+ * ids; doubtful points (low confidence) are refused, not used. */
+static int fit_auto(struct session *s, enum landmarks_detector det, struct errbuf *eb)
 {
 	struct landmarks_result lr;
 	struct session_corr c[LANDMARKS_COUNT];
 	uint32_t n = 0;
-	int rc = landmarks_detect_scan(&s->texture, s->has_meta ? &s->meta : NULL, NULL, &lr, eb);
+	int rc = landmarks_find(det, &s->texture, s->has_meta ? &s->meta : NULL, &lr, eb);
 
 	if (rc)
 		return rc;
+	if (det == LANDMARKS_MEDIAPIPE && lr.confidence < LANDMARKS_LOW_CONFIDENCE)
+		return errbuf_set(eb, -ESRCH, "the face was found with a confidence of %.2f only "
+				  "(< %.2f): check the points of 'scanfit landmarks' and give them "
+				  "with --correspondences", lr.confidence, LANDMARKS_LOW_CONFIDENCE);
 	for (int i = 0; i < LANDMARKS_COUNT; i++) {
 		uint32_t v = s->annot.landmarks[i], j;
 		if (v == ANNOT_NO_VERTEX)
@@ -127,8 +138,9 @@ static int fit_auto(struct session *s, struct errbuf *eb)
 	if (!n)
 		return errbuf_set(eb, -EINVAL, "the model has no landmark annotations for --auto");
 	if (cli_verbosity)
-		fprintf(stderr, "scanfit fit: dlib found %d face(s); %u landmarks used "
-			"(detector score %.2f)\n", lr.nfaces, n, lr.confidence);
+		fprintf(stderr, "scanfit fit: %s found %d face(s); %u landmarks used "
+			"(confidence %.2f)\n", landmarks_detector_name(det), lr.nfaces, n,
+			lr.confidence);
 	return session_corr_set_all(s, c, n, eb);
 }
 
@@ -251,6 +263,7 @@ static int fit_parse(int argc, char **argv, struct fit_opts *o, struct session *
 		{ "no-meta", no_argument, NULL, 'N' },
 		{ "correspondences", required_argument, NULL, 'c' },
 		{ "auto", no_argument, NULL, 'A' },
+		{ "detector", required_argument, NULL, 'D' },
 		{ "param", required_argument, NULL, 'p' },
 		{ "out", required_argument, NULL, 'o' },
 		{ "json", no_argument, NULL, 'j' },
@@ -270,6 +283,10 @@ static int fit_parse(int argc, char **argv, struct fit_opts *o, struct session *
 		case 'N': o->no_meta = 1; break;
 		case 'c': o->corr = optarg; break;
 		case 'A': o->autolm = 1; break;
+		case 'D':
+			if (landmarks_detector_parse(optarg, &o->detector))
+				return cli_usage_error("fit", "--detector: 'mediapipe' or 'dlib'");
+			break;
 		case 'o': o->out = optarg; break;
 		case 'j': o->json = 1; break;
 		case 'S': o->stages = optarg; break;
@@ -360,10 +377,11 @@ static int fit_run(int argc, char **argv)
 			goto out;
 		}
 	} else if (o.autolm) {
-		rc = fit_auto(s, &eb);
+		rc = fit_auto(s, o.detector, &eb);
 		if (rc) {
 			code = cli_error("fit", rc == -ENOTSUP || rc == -ENOENT ? CLI_EXIT_UNAVAILABLE
-					 : rc == -ESRCH ? CLI_EXIT_FIT : CLI_EXIT_INPUT,
+					 : rc == -ESRCH || rc == -EEXIST || rc == -ERANGE ? CLI_EXIT_FIT
+					 : CLI_EXIT_INPUT,
 					 "--auto: %s%s", eb.msg, rc == -ENOTSUP || rc == -ENOENT
 					 ? "; give --correspondences FILE instead" : "");
 			goto out;

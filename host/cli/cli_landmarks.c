@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include <cjson/cJSON.h>
 
@@ -31,7 +32,7 @@ static const char landmarks_usage[] =
 	"                     usable by 'scanfit fit --correspondences'\n";
 
 static char *landmarks_json(const char *tex, const struct image *img,
-			    const struct landmarks_result *r, enum landmarks_detector d)
+			    const struct landmarks_result *r, enum landmarks_detector d, double ms)
 {
 	cJSON *o = cJSON_CreateObject(), *a;
 	char *txt;
@@ -47,6 +48,7 @@ static char *landmarks_json(const char *tex, const struct image *img,
 	cJSON_AddNumberToObject(o, "score", r->confidence);
 	cJSON_AddNumberToObject(o, "confidence", r->confidence);
 	cJSON_AddBoolToObject(o, "low_confidence", r->confidence < LANDMARKS_LOW_CONFIDENCE);
+	cJSON_AddNumberToObject(o, "detect_ms", ms);
 	a = cJSON_AddArrayToObject(o, "face_box");
 	for (int i = 0; a && i < 4; i++)
 		cJSON_AddItemToArray(a, cJSON_CreateNumber(r->box[i]));
@@ -133,7 +135,10 @@ static int landmarks_run(int argc, char **argv)
 		session_free(s);
 		return cli_error("landmarks", cli_exit_for_input(rc), "%s", eb.msg);
 	}
+	struct timespec t0, t1;
+	clock_gettime(CLOCK_MONOTONIC, &t0);
 	rc = landmarks_find(det, &s->texture, s->has_meta ? &s->meta : NULL, &r, &eb);
+	clock_gettime(CLOCK_MONOTONIC, &t1);
 	img = s->texture;
 	memset(&s->texture, 0, sizeof(s->texture));
 	session_free(s);
@@ -146,7 +151,8 @@ static int landmarks_run(int argc, char **argv)
 	if (r.confidence < LANDMARKS_LOW_CONFIDENCE)
 		fprintf(stderr, "scanfit landmarks: warning: low confidence %.2f (< %.2f): check "
 			"every point before using them\n", r.confidence, LANDMARKS_LOW_CONFIDENCE);
-	txt = landmarks_json(argv[optind], &img, &r, det);
+	txt = landmarks_json(argv[optind], &img, &r, det, (t1.tv_sec - t0.tv_sec) * 1e3 +
+			     (t1.tv_nsec - t0.tv_nsec) / 1e6);
 	image_free(&img);
 	if (!txt)
 		return cli_error("landmarks", CLI_EXIT_FAIL, "out of memory");

@@ -8,6 +8,7 @@
 #include "host/cli/cli.h"
 #include "host/cli/cli_device.h"
 #include "host/landmarks/landmarks.h"
+#include "host/landmarks/landmarks_mp.h"
 
 static void scanfit_help(FILE *f)
 {
@@ -56,12 +57,15 @@ static void scanfit_help(FILE *f)
 		"    X, Y are texture pixels (x right, y down, (0,0) the top-left corner).\n"
 		"    At least 3 points, not collinear; a photo without scan metadata\n"
 		"    needs at least 6. 'scanfit landmarks --out' writes this format.\n\n"
-		"AUTOMATIC LANDMARKS (OPTIONAL)\n"
-		"    'landmarks' and 'fit --auto' use dlib's face detector and 68-point\n"
-		"    shape predictor (%s; this build: %s). NOTE: %s,\n"
-		"    so it must not be used commercially. Everything works without it:\n"
-		"    give correspondences by hand. Another predictor file can be named\n"
-		"    with $%s.\n\n"
+		"AUTOMATIC LANDMARKS\n"
+		"    'landmarks' and 'fit --auto' use MediaPipe's face landmark model\n"
+		"    (Apache-2.0; `make deps` installs it, runtime: %s; another ONNX\n"
+		"    file can be named with $%s) on virtual frontal camera views of\n"
+		"    a scan. --detector dlib uses dlib's face detector and 68-point\n"
+		"    shape predictor instead, for comparison only (%s; this build: %s).\n"
+		"    NOTE: %s, so it must not be used commercially. Everything works\n"
+		"    without either: give correspondences by hand. Another dlib\n"
+		"    predictor file can be named with $%s.\n\n"
 		"EXIT STATUS\n"
 		"    0  success\n"
 		"    1  failure not covered below (out of memory, internal error, a\n"
@@ -98,6 +102,7 @@ static void scanfit_help(FILE *f)
 		"    scanfit export s.session.json --glb head.glb --obj head.obj\n\n"
 		"VERSION\n"
 		"    scanfit %s (%s)\n",
+		landmarks_mp_runtime(), LANDMARKS_MP_MODEL_ENV,
 		LANDMARKS_DEFAULT_MODEL, landmarks_backend(), LANDMARKS_LICENCE_NOTE,
 		LANDMARKS_MODEL_ENV, HOST_VERSION, PRODUCT_NAME);
 }

@@ -13,6 +13,7 @@
 #include "host/landmarks/landmarks.h"
 
 #include <errno.h>
+#include <stdbool.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -23,17 +24,24 @@
 
 #define MP_N		LANDMARKS_MP_INPUT
 #define MP_ROI_SCALE	1.5	/* MediaPipe's landmarks-to-ROI scale */
-#define MP_REFINE	12	/* most re-centring rounds */
-#define MP_CONVERGED	0.004	/* ... until the crop moves less than this (of its side) */
+#define MP_REFINE	8	/* most re-centring rounds */
+#define MP_CONVERGED	0.01	/* ... until the crop moves less than this (of its side) */
 /* The proxy: a head's front radius and half-width (an elliptic cylinder;
  * of 60-140 mm tried on the bench's first subject, these gave the smallest
  * median error) */
 #define MP_PROXY_MM	110.0
 #define MP_PROXY_SIDE_MM 90.0
 #define MP_SCAN_SIDE_MM	230.0	/* first views: 1.5 x a face's height */
+/* The best coarse views, each tracked; the best end is kept (2 or more let
+ * a face-like false track win on the bench: its presence logit is as high) */
+#define MP_STARTS	1
+/* A face: presence logit at least this (probability 0.993); faces give 15 to
+ * 40, a blank texture about 0, face-like clothing up to ~5. */
+#define MP_FACE_LOGIT	5.0
+#define MP_OTHER_FACE_LOGIT 15.0 /* a second face in a photo: presence logit */
 #define MP_MIN_FACE_PX	24.0	/* smallest face accepted (eye-to-mouth box side in the texture) */
 
-static const double scan_yaws[] = { 0, -15, 15, -30, 30 };
+static const double scan_yaws[] = { 0, -20, 20 };
 
 static double sigmoid(double x)
 {
@@ -105,27 +113,91 @@ static bool mp_recentre(struct landmarks_view *v, double uc, double vc, double s
 	return true;
 }
 
-/* Distinct confident crops (centres further apart than a crop's half side). */
-static int count_faces(const double (*c)[3], int n)
+static bool win_apart(const double *c, const double box[4])
 {
-	int faces = 0;
+	double h = c[2] / 2;
+
+	return c[0] + h < box[0] || c[0] - h > box[2] || c[1] + h < box[1] || c[1] - h > box[3];
+}
+
+/* Inserts t into the MP_STARTS best tries by presence, best first. */
+static void keep_top(struct mp_try *top, int *n, const struct mp_try *t)
+{
+	int i;
+
+	if (*n == MP_STARTS) {
+		if (top[MP_STARTS - 1].logit >= t->logit)
+			return;
+		i = MP_STARTS - 1;
+	} else {
+		i = (*n)++;
+	}
+	while (i > 0 && top[i - 1].logit < t->logit) {
+		top[i] = top[i - 1];
+		i--;
+	}
+	top[i] = *t;
+}
+
+/* Tracks t to the crop MediaPipe's pipeline would settle on: re-centred on
+ * its own points until the crop stops moving (or the face is lost: t keeps
+ * the last view that saw one). */
+static int mp_track(const struct image *img, struct mp_try *t, float *rgb, struct errbuf *eb)
+{
+	struct mp_try next;
+	int rc;
+
+	for (int r = 0; r < MP_REFINE; r++) {
+		double uc, vc, side;
+
+		next = *t;
+		mp_roi(t, &uc, &vc, &side);
+		if (!mp_recentre(&next.view, uc, vc, side))
+			break;
+		if (hypot(uc - MP_N / 2.0, vc - MP_N / 2.0) < MP_CONVERGED * MP_N &&
+		    fabs(side - MP_N) < MP_CONVERGED * MP_N)
+			break;
+		if ((rc = mp_run(img, &next, rgb, eb)))
+			return rc;
+		if (next.logit < MP_FACE_LOGIT)
+			break;
+		*t = next;
+	}
+	return 0;
+}
+
+/* Faces: the one found (box x0 y0 x1 y1) plus each group of overlapping
+ * confident crops (centre x, y, side, logit) that does not touch its box.
+ * The presence logit also fires (to ~5) on face-like clothing; faces give
+ * over 20. */
+static int count_faces(const double (*c)[4], int n, const double box[4])
+{
+	int seeds[64], nseeds = 0;
 
 	for (int i = 0; i < n; i++) {
-		int dup = 0;
+		bool joined = false;
 
-		for (int j = 0; j < i && !dup; j++)
-			dup = hypot(c[i][0] - c[j][0], c[i][1] - c[j][1]) < 0.5 * fmax(c[i][2], c[j][2]);
-		faces += !dup;
+		if (c[i][3] < MP_OTHER_FACE_LOGIT || !win_apart(c[i], box))
+			continue;
+		for (int k = 0; k < nseeds && !joined; k++) {
+			const double *q = c[seeds[k]];
+			double qb[4] = { q[0] - q[2] / 2, q[1] - q[2] / 2, q[0] + q[2] / 2, q[1] + q[2] / 2 };
+
+			joined = !win_apart(c[i], qb);
+		}
+		if (!joined)
+			seeds[nseeds++] = i;
 	}
-	return faces;
+	return 1 + nseeds;
 }
 
 int landmarks_mp_detect(const struct image *img, const struct scan_meta *meta,
 			struct landmarks_result *out, struct errbuf *eb)
 {
-	struct mp_try best, t;
+	struct mp_try best, t, starts[MP_STARTS];
+	int ntop = 0;
 	float *rgb;
-	double hits[64][3];
+	double hits[64][4];
 	int nhits = 0, rc = 0, have = 0;
 	bool scan = meta && meta->range_deg >= 359.0 && meta->deg_per_column > 0 &&
 		    meta->mm_per_row > 0 && (uint32_t)img->width == meta->columns;
@@ -149,10 +221,9 @@ int landmarks_mp_detect(const struct image *img, const struct scan_meta *meta,
 			: 500.0;
 		t.view.side_mm = MP_SCAN_SIDE_MM;
 		for (size_t y = 0; y < sizeof(scan_yaws) / sizeof(scan_yaws[0]); y++)
-			for (double h = (top + bottom) / 2, k = 0; k < 5; k++) {
-				/* heights: the middle, then +-1/4 and +-1/2 of a crop */
-				double dh = (k == 0 ? 0 : (k <= 2 ? 0.25 : 0.5)) * MP_SCAN_SIDE_MM *
-					    ((int)k % 2 ? 1 : -1);
+			for (double h = (top + bottom) / 2, k = 0; k < 3; k++) {
+				/* heights: the middle, then +-1/4 of a crop */
+				double dh = (k == 0 ? 0 : 0.25) * MP_SCAN_SIDE_MM * ((int)k % 2 ? 1 : -1);
 
 				t.view.yaw_deg = scan_yaws[y];
 				t.view.height_mm = h + dh;
@@ -160,15 +231,7 @@ int landmarks_mp_detect(const struct image *img, const struct scan_meta *meta,
 					continue;
 				if ((rc = mp_run(img, &t, rgb, eb)))
 					goto out;
-				if (!have || t.logit > best.logit)
-					best = t, have = 1;
-				if (sigmoid(t.logit) > 0.5 && nhits < 64) {
-					/* one face is seen from every yaw and height
-					 * tried: only views > 125 deg apart are two */
-					hits[nhits][0] = t.view.yaw_deg * 2;
-					hits[nhits][1] = 0;
-					hits[nhits++][2] = 500;
-				}
+				keep_top(starts, &ntop, &t);
 			}
 	} else {
 		double m = fmin(img->width, img->height);
@@ -187,37 +250,31 @@ int landmarks_mp_detect(const struct image *img, const struct scan_meta *meta,
 					t.view.cy = side / 2 + j * step + (img->height - side - (ny - 1) * step) / 2;
 					if ((rc = mp_run(img, &t, rgb, eb)))
 						goto out;
-					if (!have || t.logit > best.logit)
-						best = t, have = 1;
-					if (sigmoid(t.logit) > 0.5 && nhits < 64) {
+					keep_top(starts, &ntop, &t);
+					if (t.logit >= MP_FACE_LOGIT && nhits < 64) {
 						hits[nhits][0] = t.view.cx;
 						hits[nhits][1] = t.view.cy;
-						hits[nhits++][2] = side;
+						hits[nhits][2] = side;
+						hits[nhits++][3] = t.logit;
 					}
 				}
 		}
 	}
-	if (!have || sigmoid(best.logit) <= 0.5) {
+	if (!ntop || starts[0].logit < MP_FACE_LOGIT) {
 		rc = errbuf_set(eb, -ESRCH, "landmarks: no face found in the %dx%d %s (best "
 				"presence %.2f)", img->width, img->height, scan ? "scan" : "image",
-				have ? sigmoid(best.logit) : 0.0);
+				ntop ? sigmoid(starts[0].logit) : 0.0);
 		goto out;
 	}
-	for (int r = 0; r < MP_REFINE; r++) {
-		double uc, vc, side;
+	for (int k = 0; k < ntop; k++) {
+		struct mp_try cur = starts[k];
 
-		t = best;
-		mp_roi(&best, &uc, &vc, &side);
-		if (!mp_recentre(&t.view, uc, vc, side))
+		if (cur.logit < MP_FACE_LOGIT)
 			break;
-		if (hypot(uc - MP_N / 2.0, vc - MP_N / 2.0) < MP_CONVERGED * MP_N &&
-		    fabs(side - MP_N) < MP_CONVERGED * MP_N)
-			break;
-		if ((rc = mp_run(img, &t, rgb, eb)))
+		if ((rc = mp_track(img, &cur, rgb, eb)))
 			goto out;
-		if (sigmoid(t.logit) <= 0.5)
-			break;
-		best = t;
+		if (!have || cur.logit > best.logit)
+			best = cur, have = 1;
 	}
 	double p68[LANDMARKS_COUNT][2], x0 = 1e18, x1 = -1e18, y0 = 1e18, y1 = -1e18;
 
@@ -251,7 +308,8 @@ int landmarks_mp_detect(const struct image *img, const struct scan_meta *meta,
 	out->box[2] = landmarks_view_wrap_x(&best.view, img, x1);
 	out->box[3] = y1;
 	out->confidence = sigmoid(best.logit);
-	out->nfaces = nhits ? count_faces((const double (*)[3])hits, nhits) : 1;
+	/* photos only: a scan holds one head */
+	out->nfaces = scan ? 1 : count_faces((const double (*)[4])hits, nhits, out->box);
 	if (out->nfaces > 1) {
 		rc = errbuf_set(eb, -EEXIST, "landmarks: %d faces found; one face at a time",
 				out->nfaces);

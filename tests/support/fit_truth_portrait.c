@@ -11,9 +11,14 @@
 #define FRONT_NONE -0.02	/* ... below this: all skin (the back) */
 
 struct tps {
+	int n;				/* control points in use */
 	double cx[ANNOT_LANDMARKS][2];	/* control points (mm) */
 	double w[TPS_N][2];		/* kernel weights, then affine a0 + a1 x + a2 y */
 };
+
+#define TPS_FADE_MM 15.0	/* beyond this from every landmark the warp fades to affine */
+#define TPS_SAME_MM 0.5	/* landmarks closer than this (a closed mouth's inner lips
+			 * share vertices) are one control point, targets averaged */
 
 static double tps_u(double r2)
 {
@@ -64,44 +69,71 @@ static int solve(double *A, double (*b)[2], int n)
 static int tps_fit(struct tps *t, const double from[ANNOT_LANDMARKS][2],
 		   const double to[ANNOT_LANDMARKS][2])
 {
-	double *A = calloc((size_t)TPS_N * TPS_N, sizeof(double));
-	const int n = ANNOT_LANDMARKS;
-	int rc;
+	double tgt[ANNOT_LANDMARKS][2];
+	int cnt[ANNOT_LANDMARKS], n = 0, rc, m;
 
+	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
+		int j;
+
+		for (j = 0; j < n; j++)
+			if (hypot(from[i][0] - t->cx[j][0], from[i][1] - t->cx[j][1]) < TPS_SAME_MM)
+				break;
+		if (j == n) {
+			t->cx[n][0] = from[i][0];
+			t->cx[n][1] = from[i][1];
+			tgt[n][0] = tgt[n][1] = 0;
+			cnt[n++] = 0;
+		}
+		tgt[j][0] += to[i][0];
+		tgt[j][1] += to[i][1];
+		cnt[j]++;
+	}
+	t->n = n;
+	m = n + 3;
+	double *A = calloc((size_t)m * m, sizeof(double));
 	if (!A)
 		return -ENOMEM;
-	memcpy(t->cx, from, sizeof(t->cx));
 	for (int i = 0; i < n; i++) {
 		for (int j = 0; j < n; j++) {
-			double dx = from[i][0] - from[j][0], dy = from[i][1] - from[j][1];
-			A[i * TPS_N + j] = tps_u(dx * dx + dy * dy);
+			double dx = t->cx[i][0] - t->cx[j][0], dy = t->cx[i][1] - t->cx[j][1];
+			A[i * m + j] = tps_u(dx * dx + dy * dy);
 		}
-		double row[3] = { 1, from[i][0], from[i][1] };
+		double row[3] = { 1, t->cx[i][0], t->cx[i][1] };
 		for (int k = 0; k < 3; k++) {
-			A[i * TPS_N + n + k] = row[k];
-			A[(n + k) * TPS_N + i] = row[k];
+			A[i * m + n + k] = row[k];
+			A[(n + k) * m + i] = row[k];
 		}
-		t->w[i][0] = to[i][0];
-		t->w[i][1] = to[i][1];
+		t->w[i][0] = tgt[i][0] / cnt[i];
+		t->w[i][1] = tgt[i][1] / cnt[i];
 	}
 	for (int k = 0; k < 3; k++)
 		t->w[n + k][0] = t->w[n + k][1] = 0;
-	rc = solve(A, t->w, TPS_N);
+	rc = solve(A, t->w, m);
 	free(A);
 	return rc;
 }
 
+/* The spline near the landmarks, fading to its affine part away from them
+ * (r^2 log r grows without bound: a whole head reaches far past the face). */
 static void tps_eval(const struct tps *t, double x, double y, double out[2])
 {
-	const int n = ANNOT_LANDMARKS;
+	const int n = t->n;
+	double bend[2] = { 0, 0 }, dmin = 1e30;
 
 	for (int k = 0; k < 2; k++)
 		out[k] = t->w[n][k] + t->w[n + 1][k] * x + t->w[n + 2][k] * y;
 	for (int i = 0; i < n; i++) {
-		double dx = x - t->cx[i][0], dy = y - t->cx[i][1], u = tps_u(dx * dx + dy * dy);
-		out[0] += t->w[i][0] * u;
-		out[1] += t->w[i][1] * u;
+		double dx = x - t->cx[i][0], dy = y - t->cx[i][1], d2 = dx * dx + dy * dy;
+		double u = tps_u(d2);
+
+		bend[0] += t->w[i][0] * u;
+		bend[1] += t->w[i][1] * u;
+		dmin = fmin(dmin, d2);
 	}
+	double fade = dmin <= TPS_FADE_MM * TPS_FADE_MM ? 1
+		: exp(-(sqrt(dmin) - TPS_FADE_MM) * (sqrt(dmin) - TPS_FADE_MM) / (TPS_FADE_MM * TPS_FADE_MM));
+	out[0] += fade * bend[0];
+	out[1] += fade * bend[1];
 }
 
 static void photo_sample(const struct image *p, double x, double y, double rgb[3])
