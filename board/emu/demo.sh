@@ -66,9 +66,9 @@ say "downloading the scan"
 "$FIT" download latest --port "$PORT" --out "$OUT/texture.png" --meta "$OUT/scan.json" --progress
 
 say "fitting the default generic head to the texture"
-# Automatic landmarks need dlib and its model (optional: their licence
-# excludes commercial use); without them, or without a face found, the fit
-# falls back to the scan's metric cylindrical mapping alone.
+# Automatic landmarks use MediaPipe's Apache-2.0 face model (make deps
+# installs it); without it, or without a face found, the fit falls back to
+# the scan's metric cylindrical mapping alone.
 set +e
 "$FIT" fit --texture "$OUT/texture.png" --meta "$OUT/scan.json" --auto \
 	--out "$OUT/session.json" --json > "$OUT/fit-report.json" 2> "$OUT/fit.log"

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# scanfit_cli.sh - the scanfit command line: help, version, exit codes, dlib landmarks and --auto fit on a photo, render.
+# scanfit_cli.sh - the scanfit command line: help, version, exit codes, landmarks (MediaPipe; dlib) and --auto fit on a photo, render.
 set -u
 B=${BUILDDIR:-build}
 S="$B/scanfit"
@@ -44,7 +44,7 @@ expect 3 "export a session of a future version" -- "$S" export "$T/v.session.jso
 grep -q "version 9 is not supported" "$T/err" && pass "version named" || fail "version not named: $(cat "$T/err")"
 
 if ! "$S" --help | grep -q "this build: dlib"; then
-	expect 6 "landmarks without dlib" -- "$S" landmarks "$G"
+	expect 6 "dlib landmarks without dlib" -- "$S" landmarks "$G" --detector dlib
 	echo "SKIP: dlib landmarks (built without dlib)"
 	exit 0
 fi
@@ -84,5 +84,7 @@ open(sys.argv[1], "wb").write(b"P6\n64 64\n255\n" + bytes([128]) * (64 * 64 * 3)
 PY
 expect 7 "landmarks on a picture without a face" -- "$S" landmarks "$T/blank.ppm"
 grep -q "no face" "$T/err" && pass "'no face' said" || fail "no-face message: $(cat "$T/err")"
-SCANFIT_DLIB_MODEL=/nonexistent/model.dat expect 6 "landmarks with the model file missing" -- "$S" landmarks "$G"
+SCANFIT_DLIB_MODEL=/nonexistent/model.dat expect 6 "dlib landmarks with the model file missing" -- "$S" landmarks "$G" --detector dlib
 grep -q "/nonexistent/model.dat" "$T/err" && pass "missing model file named" || fail "model path not named"
+SCANFIT_FACE_MODEL=/nonexistent/face.onnx expect 6 "landmarks with the face model missing" -- "$S" landmarks "$G"
+grep -q "/nonexistent/face.onnx" "$T/err" && pass "missing face model named" || fail "face model path not named: $(cat "$T/err")"
