@@ -14,7 +14,8 @@
  *
  * Points are in texture pixels (x right, y down, common/image.h) in the
  * Multi-PIE 68-point order, 0-based, the same ids as annot.h's landmarks.
- * Not thread-safe against itself (the model is loaded per call).
+ * Not thread-safe against itself (dlib loads its model per call; the
+ * mediapipe network is loaded once per process and kept).
  */
 #ifndef HOST_LANDMARKS_H
 #define HOST_LANDMARKS_H
@@ -37,15 +38,19 @@
 struct landmarks_result {
 	double pts[LANDMARKS_COUNT][2];	/* texture pixels */
 	double box[4];			/* face box: left, top, right, bottom */
-	double confidence;		/* detector score of the chosen face */
-	int nfaces;			/* faces found; the most confident is used */
+	double confidence;		/* mediapipe: face presence probability of the
+					 * final crop; dlib: its detector score */
+	int nfaces;			/* faces found (dlib: the most confident is
+					 * used; mediapipe refuses more than one) */
 	double view_yaw_deg;		/* mediapipe on a scan: the virtual camera's yaw */
 };
 
 enum landmarks_detector { LANDMARKS_MEDIAPIPE = 0, LANDMARKS_DLIB };
 #define LANDMARKS_DETECTOR_DEFAULT LANDMARKS_MEDIAPIPE
 /* Below this confidence (mediapipe: face presence probability) points are
- * flagged as doubtful to the user, never used silently. */
+ * flagged as doubtful to the user, never used silently. The presence score
+ * says "a face is in the crop", not how good each point is: the model has no
+ * per-point confidence, so this flag is coarse. */
 #define LANDMARKS_LOW_CONFIDENCE 0.9
 
 /* "mediapipe" / "dlib"; parse returns -EINVAL for other names. */
