@@ -31,7 +31,9 @@
  * median error) */
 #define MP_PROXY_MM	110.0
 #define MP_PROXY_SIDE_MM 90.0
-#define MP_SCAN_SIDE_MM	230.0	/* first views: 1.5 x a face's height */
+/* First views: a whole head wide. Of 200 to 320 mm, smaller first crops let
+ * the tracking lock onto a face-like place (nostrils as eyes) on the bench. */
+#define MP_SCAN_SIDE_MM	320.0
 /* The best coarse views, each tracked; the best end is kept (2 or more let
  * a face-like false track win on the bench: its presence logit is as high) */
 #define MP_STARTS	1
@@ -118,6 +120,25 @@ static bool win_apart(const double *c, const double box[4])
 	double h = c[2] / 2;
 
 	return c[0] + h < box[0] || c[0] - h > box[2] || c[1] + h < box[1] || c[1] - h > box[3];
+}
+
+/* A point beyond the proxy's outline (a jaw point on the face's silhouette):
+ * the outline's point on the way to the crop's centre, by bisection. */
+static bool mp_to_silhouette(const struct landmarks_view *v, const double p[2], double tx[2])
+{
+	double in = 0, out = 1, c = v->n / 2.0;
+
+	if (!landmarks_view_map(v, c, c, tx))
+		return false;
+	for (int k = 0; k < 30; k++) {
+		double f = (in + out) / 2;
+
+		if (landmarks_view_map(v, c + f * (p[0] - c), c + f * (p[1] - c), tx))
+			in = f;
+		else
+			out = f;
+	}
+	return landmarks_view_map(v, c + in * (p[0] - c), c + in * (p[1] - c), tx);
 }
 
 /* Inserts t into the MP_STARTS best tries by presence, best first. */
@@ -282,7 +303,8 @@ int landmarks_mp_detect(const struct image *img, const struct scan_meta *meta,
 	for (int i = 0; i < LANDMARKS_COUNT; i++) {
 		double tx[2];
 
-		if (!landmarks_view_map(&best.view, p68[i][0], p68[i][1], tx)) {
+		if (!landmarks_view_map(&best.view, p68[i][0], p68[i][1], tx) &&
+		    !mp_to_silhouette(&best.view, p68[i], tx)) {
 			rc = errbuf_set(eb, -ESRCH, "landmarks: the face runs off the scan's proxy");
 			goto out;
 		}
