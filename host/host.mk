@@ -23,7 +23,7 @@ endif
 
 HOST_PKGS := assimp egl glesv2 libusb-1.0 sqlite3 libpq
 HOST_CLI_SRCS := $(wildcard host/cli/*.c)
-HOST_SRCS := $(filter-out $(HOST_CLI_SRCS),$(wildcard host/*/*.c host/*/*.cpp))
+HOST_SRCS := $(filter-out $(HOST_CLI_SRCS) host/gui/%,$(wildcard host/*/*.c host/*/*.cpp))
 ifeq ($(USE_DLIB),1)
 HOST_PKGS += dlib-1
 HOST_SRCS := $(filter-out host/landmarks/landmarks_none.c,$(HOST_SRCS))
@@ -65,3 +65,5 @@ $(BUILDDIR)/scanfit: $(call obj,$(HOST_CLI_SRCS)) $(LIBHOST) $(LIBCOMMON) $(OIIO
 	$(Q)$(CC) $(LDFLAGS) -o $@ $(link_inputs) $(HOST_LIBS) $(OIIO_LIBS) $(COMMON_LIBS) $(LDLIBS)
 
 PROGRAMS += $(BUILDDIR)/scanfit
+
+include host/gui/gui.mk

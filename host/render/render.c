@@ -432,7 +432,8 @@ static void mat_perspective(float o[16], float fovy, float aspect, float zn, flo
 	o[14] = 2 * zf * zn / (zn - zf);
 }
 
-int render_gl_draw(struct render_gl *r, const struct render_view *v, int width, int height)
+int render_gl_camera(const struct render_gl *r, const struct render_view *v, int width,
+		     int height, struct render_camera *c)
 {
 	double fov = (v->fov_deg > 0 ? v->fov_deg : RENDER_DEFAULT_FOV) * M_PI / 180;
 	double az = v->azimuth_deg * M_PI / 180, el = v->elevation_deg * M_PI / 180;
@@ -443,23 +444,83 @@ int render_gl_draw(struct render_gl *r, const struct render_view *v, int width, 
 		half = atan(tan(half) * aspect);
 	double dist = r->radius / sin(half) * 1.02;
 	float dir[3] = { (float)(sin(az) * cos(el)), (float)sin(el), (float)(cos(az) * cos(el)) };
-	float eye[3], view[16], proj[16], mvp[16];
-	/* light from the camera side, a little above and to the camera's left */
-	float light[3] = { dir[0] - 0.3f * (float)cos(az), dir[1] + 0.4f,
-			   dir[2] + 0.3f * (float)sin(az) };
-	float ll = sqrtf(light[0] * light[0] + light[1] * light[1] + light[2] * light[2]);
+	float view[16], proj[16];
 
+	if (!r->nmesh || width <= 0 || height <= 0)
+		return -EINVAL;
+	for (int k = 0; k < 3; k++)
+		c->eye[k] = r->center[k] + (float)dist * dir[k];
+	mat_look_at(view, c->eye, r->center);
 	for (int k = 0; k < 3; k++) {
-		eye[k] = r->center[k] + (float)dist * dir[k];
-		light[k] /= ll;
+		c->right[k] = view[k * 4 + 0];
+		c->up[k] = view[k * 4 + 1];
+		c->fwd[k] = -view[k * 4 + 2];
 	}
-	mat_look_at(view, eye, r->center);
+	c->tan_half_y = (float)tan(fov / 2);
+	c->aspect = aspect;
 	mat_perspective(proj, (float)fov, aspect, (float)(dist - r->radius * 1.5),
 			(float)(dist + r->radius * 1.5));
 	if (proj[14] != proj[14] || dist - r->radius * 1.5 <= 0)
 		mat_perspective(proj, (float)fov, aspect, (float)(dist * 0.01),
 				(float)(dist + r->radius * 1.5));
-	mat_mul(mvp, proj, view);
+	mat_mul(c->mvp, proj, view);
+	return 0;
+}
+
+void render_camera_ray(const struct render_camera *c, double px, double py, int width,
+		       int height, double origin[3], double dir[3])
+{
+	double nx = 2 * px / width - 1, ny = 1 - 2 * py / height;
+
+	for (int k = 0; k < 3; k++) {
+		origin[k] = c->eye[k];
+		dir[k] = c->fwd[k] + nx * c->tan_half_y * c->aspect * c->right[k] +
+			 ny * c->tan_half_y * c->up[k];
+	}
+}
+
+int render_camera_project(const struct render_camera *c, const float p[3], int width,
+			  int height, double *px, double *py)
+{
+	double q[4];
+
+	for (int rr = 0; rr < 4; rr++)
+		q[rr] = c->mvp[rr] * p[0] + c->mvp[4 + rr] * p[1] + c->mvp[8 + rr] * p[2] +
+			c->mvp[12 + rr];
+	if (!(q[3] > 0))
+		return -ERANGE;
+	*px = (q[0] / q[3] + 1) * 0.5 * width;
+	*py = (1 - q[1] / q[3]) * 0.5 * height;
+	return 0;
+}
+
+int render_gl_draw(struct render_gl *r, const struct render_view *v, int width, int height)
+{
+	double az = v->azimuth_deg * M_PI / 180;
+	struct render_camera cam;
+	float dir[3], *mvp = cam.mvp;
+
+	if (render_gl_camera(r, v, width, height, &cam)) {
+		/* no scene yet: the background alone */
+		glViewport(0, 0, width, height);
+		glClearColor(v->background[0], v->background[1], v->background[2], 1);
+		glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+		return 0;
+	}
+	for (int k = 0; k < 3; k++)
+		dir[k] = cam.eye[k] - r->center[k];
+	{
+		float dl = sqrtf(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+		for (int k = 0; k < 3; k++)
+			dir[k] /= dl;
+	}
+	/* light from the camera side, a little above and to the camera's left */
+	float light[3] = { dir[0] - 0.3f * (float)cos(az), dir[1] + 0.4f,
+			   dir[2] + 0.3f * (float)sin(az) };
+	float ll = sqrtf(light[0] * light[0] + light[1] * light[1] + light[2] * light[2]);
+
+	for (int k = 0; k < 3; k++)
+		light[k] /= ll;
 
 	glViewport(0, 0, width, height);
 	glClearColor(v->background[0], v->background[1], v->background[2], 1);

@@ -66,6 +66,29 @@ int render_gl_set_scene(struct render_gl *r, const struct render_scene *sc,
 int render_gl_draw(struct render_gl *r, const struct render_view *v,
 		   int width, int height);
 
+/* The camera of a view (render_gl_draw's, for picking and for placing
+ * things over the image): eye and unit basis in model units, the vertical
+ * half field of view's tangent, width / height, and the column-major
+ * model-view-projection matrix. */
+struct render_camera {
+	float eye[3], right[3], up[3], fwd[3];
+	float tan_half_y, aspect;
+	float mvp[16];
+};
+
+/* The camera render_gl_draw uses for v on a width x height viewport of the
+ * uploaded scene. 0, or -EINVAL before a scene or for an empty viewport. */
+int render_gl_camera(const struct render_gl *r, const struct render_view *v, int width,
+		     int height, struct render_camera *c);
+/* The ray (model space; dir not normalised) through viewport point
+ * (px, py), pixels from the top-left corner. */
+void render_camera_ray(const struct render_camera *c, double px, double py, int width,
+		       int height, double origin[3], double dir[3]);
+/* Where model point p lands in the viewport (pixels from the top-left).
+ * 0, or -ERANGE when p is behind the camera. */
+int render_camera_project(const struct render_camera *c, const float p[3], int width,
+			  int height, double *px, double *py);
+
 /* The headless renderer: an EGL surfaceless context and an FBO. */
 struct render_egl;
 

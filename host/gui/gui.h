@@ -1,0 +1,135 @@
+/* gui.h - scanfit-gtk, the GTK4 fitting application: the state its parts share.
+ *
+ * One window: the texture view (texview.c, GtkDrawingArea + cairo), the 3D
+ * view (modelview.c, GtkGLArea running host/render/render.c), the side panel
+ * (panel.c). Every user action is one session_* call (host/session/session.h)
+ * made by gui_do(), which reports errors in the window's banner and, on
+ * success, calls gui_changed(): the mapping is re-solved (session_remap),
+ * both views redraw and the panel follows the state. Everything runs on the
+ * GTK main loop; the session is never touched from another thread.
+ */
+#ifndef HOST_GUI_H
+#define HOST_GUI_H
+
+#include <gtk/gtk.h>
+
+#include "common/errbuf.h"
+#include "host/render/render.h"
+#include "host/session/session.h"
+
+#define GUI_APP_ID     "org.example.ScanFit"
+#define GUI_APP_NAME   "ScanFit"
+#define GUI_DRAG_PX    4.0	/* a press that moves less is a click */
+#define GUI_HIT_PX     7.0	/* how near a texture point a press grabs it */
+#define GUI_ZOOM_MIN   0.05
+#define GUI_ZOOM_MAX   64.0
+#define GUI_ZOOM_STEP  1.25
+
+/* The texture view: window = (texture - origin) * zoom. */
+struct gui_texview {
+	GtkWidget *area;
+	cairo_surface_t *surface;	/* the texture as cairo RGB24, or NULL */
+	double zoom, ox, oy;		/* origin: texture pixel at the widget's (0, 0) */
+	int fitted;			/* zoom follows the widget size ("fit") */
+	double mx, my;			/* pointer (widget px), mx < 0: outside */
+	int sel_line, sel_index;	/* selected point, sel_line < 0: none */
+	/* a drag in progress: a point (drag_line >= 0) or the view (pan) */
+	int drag_line, drag_index, dragging;
+	double drag_x0, drag_y0, drag_ox, drag_oy, drag_tx, drag_ty;
+	int drag_button;
+	unsigned frames;
+};
+
+/* The 3D view. */
+struct gui_modelview {
+	GtkWidget *area;
+	struct render_gl *gl;
+	int scene_dirty;
+	struct render_view view;
+	double drag_az, drag_el;
+	int dragging;
+	unsigned frames;
+	char gl_renderer[128];
+};
+
+struct gui_panel {
+	GtkWidget *box;
+	GtkWidget *assoc_pairwise, *assoc_sides, *associate;
+	GtkWidget *stage[SESSION_STAGES];
+	GtkWidget *fit, *undo, *redo;
+	GtkWidget *counts, *residuals, *method;
+	int updating;			/* set while the panel follows the state */
+};
+
+struct gui {
+	GtkApplication *app;
+	GtkWindow *win;
+	GtkWidget *banner, *status;
+	struct session *s;
+	char session_path[SESSION_PATH_MAX];
+	int dirty;			/* changed since opened / saved */
+	unsigned changes;		/* session changes since start */
+	struct gui_texview tv;
+	struct gui_modelview mv;
+	struct gui_panel panel;
+	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
+	int test_io;			/* --test-stdio: commands in, events out */
+	int ready_sent;
+	GIOChannel *test_in;
+};
+
+/* gui_app.c */
+/* Runs session operation rc's aftermath: on success gui_changed(label),
+ * else the banner shows "what: eb". Returns rc. */
+int gui_did(struct gui *g, int rc, const struct errbuf *eb, const char *what,
+	    const char *label);
+/* The state changed (one session call): re-map, redraw, follow in the panel. */
+void gui_changed(struct gui *g, const char *label);
+/* Shows a message in the banner (error = 1: styled as an error); NULL clears. */
+void gui_banner(struct gui *g, int error, const char *fmt, ...)
+	__attribute__((format(printf, 3, 4)));
+/* Loads the inputs: model (NULL: built-in), texture (NULL: keep), session. */
+int gui_open_model(struct gui *g, const char *model, const char *annot);
+int gui_open_texture(struct gui *g, const char *texture, const char *meta);
+int gui_open_session(struct gui *g, const char *path);
+int gui_save(struct gui *g, const char *path);
+void gui_undo(struct gui *g);
+void gui_redo(struct gui *g);
+void gui_fit(struct gui *g);
+
+/* gui_actions.c: menus, accelerators and file choosers. */
+void gui_actions_install(struct gui *g);
+GMenuModel *gui_menubar_model(void);
+
+/* texview.c */
+GtkWidget *texview_new(struct gui *g);
+void texview_texture_changed(struct gui *g);	/* the texture image was (re)loaded */
+void texview_zoom_at(struct gui *g, double factor, double wx, double wy);
+void texview_zoom_fit(struct gui *g);
+void texview_zoom_set(struct gui *g, double zoom, double wx, double wy);
+void texview_to_widget(const struct gui *g, double tx, double ty, double *wx, double *wy);
+void texview_from_widget(const struct gui *g, double wx, double wy, double *tx, double *ty);
+void texview_delete_selected(struct gui *g);
+
+/* modelview.c */
+GtkWidget *modelview_new(struct gui *g);
+void modelview_scene_changed(struct gui *g);	/* mesh, mapping or points changed */
+void modelview_reset(struct gui *g, double azimuth_deg);
+/* Widget coordinates of model vertex v in the 3D view; -ERANGE if behind,
+ * -EINVAL before the first frame. */
+int modelview_vertex_to_widget(struct gui *g, uint32_t v, double *wx, double *wy);
+
+/* panel.c */
+GtkWidget *panel_new(struct gui *g);
+void panel_update(struct gui *g);
+
+/* gui_test.c: the test hook and the state dump. */
+/* Writes the session JSON + view state to path (atomically). 0 or -errno. */
+int gui_state_dump(struct gui *g, const char *path, struct errbuf *eb);
+void gui_test_start(struct gui *g);
+/* One event line on stdout with --test-stdio ("frame model 3"). */
+void gui_test_event(struct gui *g, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+/* Widget point -> window (X11 surface) coordinates, for xdotool. */
+void gui_widget_to_window(struct gui *g, GtkWidget *w, double x, double y, double *X, double *Y);
+
+#endif

@@ -1,0 +1,403 @@
+/* gui_app.c - scanfit-gtk's main: options, the window, and the session operations every view goes through. */
+#include <errno.h>
+#include <getopt.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "common/version.h"
+#include "host/gui/gui.h"
+
+static const char gui_usage[] =
+	"SYNOPSIS\n"
+	"    scanfit-gtk [--model M [--annotations A]] [--texture T [--meta F]]\n"
+	"                [--session S] [--test-stdio]\n\n"
+	"    The fitting application: mark feature points on the scan's texture and\n"
+	"    on the model, watch the texture mapping follow, fit, save the session.\n"
+	"    -m, --model M        model file (OBJ, PLY, glTF, FBX, thesis .txt); default:\n"
+	"                         the built-in generic head\n"
+	"    -a, --annotations A  annotation file for the model\n"
+	"    -t, --texture T      texture image (PNG, JPEG, TIFF, EXR, PPM)\n"
+	"        --meta F         scan metadata JSON; default: found beside T as\n"
+	"                         'scanfit fit' does (T.json, scan.json)\n"
+	"    -s, --session S      open a saved session (scanfit fit --out writes one)\n"
+	"        --test-stdio     test hook: commands on stdin, one event line per\n"
+	"                         window, frame and session change on stdout\n"
+	"                         (host/gui/TESTING.md)\n"
+	"    -h, --help           this text\n\n"
+	"TEXTURE VIEW\n"
+	"    left click: add a point to the open segmented line; right click: add\n"
+	"    the last point and end the line; drag a point: move it (its\n"
+	"    correspondence follows); drag elsewhere or middle drag: pan; wheel or\n"
+	"    + and -: zoom about the pointer; 1: 100 %%; 0: fit; Delete: remove the\n"
+	"    selected point.\n"
+	"3D VIEW\n"
+	"    click: pick the vertex under the pointer; drag: orbit; wheel: zoom.\n"
+	"KEYS\n"
+	"    Ctrl+O texture, Ctrl+M model, Ctrl+Shift+O session, Ctrl+S save,\n"
+	"    Ctrl+Shift+S save as, Ctrl+Z undo, Ctrl+Shift+Z redo, Ctrl+F fit,\n"
+	"    Ctrl+Alt+D write the state dump to $SCANFIT_GTK_STATE, Ctrl+Q quit.\n"
+	"ENVIRONMENT\n"
+	"    SCANFIT_GTK_STATE=FILE  where Ctrl+Alt+D writes the session JSON and the\n"
+	"                            view state\n";
+
+struct gui_opts {
+	const char *model, *annot, *texture, *meta, *session;
+};
+
+static struct gui_opts gopts;
+
+void gui_banner(struct gui *g, int error, const char *fmt, ...)
+{
+	char msg[1024] = "";
+	va_list ap;
+
+	if (!g->banner)
+		return;
+	if (fmt) {
+		va_start(ap, fmt);
+		vsnprintf(msg, sizeof(msg), fmt, ap);
+		va_end(ap);
+	}
+	gtk_label_set_text(GTK_LABEL(g->banner), msg);
+	gtk_widget_set_visible(g->banner, *msg != 0);
+	if (error)
+		gtk_widget_add_css_class(g->banner, "error");
+	else
+		gtk_widget_remove_css_class(g->banner, "error");
+	if (error && *msg)
+		gui_test_event(g, "error %s", msg);
+}
+
+/* The mapping follows every edit: re-solved from the last fit (or, before
+ * one, mapped by the scan's metric cylinder or the marks). A state that
+ * cannot be mapped yet (too few marks) keeps the last result stale. */
+static void gui_remap(struct gui *g)
+{
+	struct errbuf eb = { "" };
+	struct session *s = g->s;
+
+	if (!s->texture.pixels || !s->model.nverts)
+		return;
+	if (!s->has_meta && s->st.ncorr < SESSION_MIN_CORR)
+		return;
+	if (session_remap(s, &eb))
+		gtk_label_set_text(GTK_LABEL(g->status), eb.msg);
+}
+
+void gui_changed(struct gui *g, const char *label)
+{
+	g->changes++;
+	g->dirty = 1;
+	gui_remap(g);
+	modelview_scene_changed(g);
+	gtk_widget_queue_draw(g->tv.area);
+	panel_update(g);
+	gui_banner(g, 0, NULL);
+	gui_test_event(g, "change %u %s", g->changes, label ? label : "");
+}
+
+int gui_did(struct gui *g, int rc, const struct errbuf *eb, const char *what, const char *label)
+{
+	if (rc) {
+		gui_banner(g, 1, "%s: %s", what, eb && *eb->msg ? eb->msg : strerror(-rc));
+		return rc;
+	}
+	gui_changed(g, label ? label : what);
+	return 0;
+}
+
+static void gui_title(struct gui *g)
+{
+	char t[SESSION_PATH_MAX + 64];
+	const char *name = *g->session_path ? g->session_path
+			 : *g->s->texture_path ? g->s->texture_path : "no texture";
+	const char *base = strrchr(name, '/');
+
+	snprintf(t, sizeof(t), "%s%s — %s", g->dirty ? "*" : "", base ? base + 1 : name,
+		 GUI_APP_NAME);
+	gtk_window_set_title(g->win, t);
+}
+
+/* Inputs reset the views; they are not undoable edits of the state. */
+static void gui_inputs_changed(struct gui *g, const char *what)
+{
+	texview_texture_changed(g);
+	modelview_reset(g, RENDER_AZ_FRONT);
+	gui_changed(g, what);
+	gui_title(g);
+}
+
+int gui_open_model(struct gui *g, const char *model, const char *annot)
+{
+	struct errbuf eb = { "" };
+	int rc = session_load_model(g->s, model, annot, &eb);
+
+	if (rc) {
+		gui_banner(g, 1, "model %s: %s", model ? model : "(built-in)", eb.msg);
+		return rc;
+	}
+	gui_inputs_changed(g, "open model");
+	return 0;
+}
+
+int gui_open_texture(struct gui *g, const char *texture, const char *meta)
+{
+	struct errbuf eb = { "" };
+	int rc = session_load_texture(g->s, texture, meta, &eb);
+
+	if (rc) {
+		gui_banner(g, 1, "%s", eb.msg);
+		return rc;
+	}
+	gui_inputs_changed(g, "open texture");
+	return 0;
+}
+
+int gui_open_session(struct gui *g, const char *path)
+{
+	struct errbuf eb = { "" };
+	struct session *n = session_new();
+	int rc;
+
+	if (!n) {
+		gui_banner(g, 1, "%s: out of memory", path);
+		return -ENOMEM;
+	}
+	/* into a fresh session, so that a bad file leaves the open one intact */
+	rc = session_load(n, path, &eb);
+	if (rc) {
+		session_free(n);
+		gui_banner(g, 1, "%s", eb.msg);
+		return rc;
+	}
+	session_free(g->s);
+	g->s = n;
+	snprintf(g->session_path, sizeof(g->session_path), "%s", path);
+	gui_inputs_changed(g, "open session");
+	g->dirty = 0;
+	gui_title(g);
+	return 0;
+}
+
+int gui_save(struct gui *g, const char *path)
+{
+	struct errbuf eb = { "" };
+	int rc;
+
+	if (!path || !*path)
+		path = g->session_path;
+	if (!*path)
+		return -ENOENT;
+	rc = session_save(g->s, path, &eb);
+	if (rc) {
+		gui_banner(g, 1, "save: %s", eb.msg);
+		return rc;
+	}
+	if (path != g->session_path)
+		snprintf(g->session_path, sizeof(g->session_path), "%s", path);
+	g->dirty = 0;
+	gui_title(g);
+	gtk_label_set_text(GTK_LABEL(g->status), "saved");
+	gui_test_event(g, "saved %s", g->session_path);
+	return 0;
+}
+
+void gui_undo(struct gui *g)
+{
+	const char *label = NULL;
+
+	if (session_undo(g->s, &label)) {
+		gtk_label_set_text(GTK_LABEL(g->status), "nothing to undo");
+		return;
+	}
+	g->tv.sel_line = -1;
+	gui_changed(g, "undo");
+	gtk_label_set_text(GTK_LABEL(g->status), label ? label : "undone");
+}
+
+void gui_redo(struct gui *g)
+{
+	const char *label = NULL;
+
+	if (session_redo(g->s, &label)) {
+		gtk_label_set_text(GTK_LABEL(g->status), "nothing to redo");
+		return;
+	}
+	g->tv.sel_line = -1;
+	gui_changed(g, "redo");
+	gtk_label_set_text(GTK_LABEL(g->status), label ? label : "redone");
+}
+
+void gui_fit(struct gui *g)
+{
+	struct errbuf eb = { "" };
+	int rc = session_fit(g->s, &eb);
+
+	if (rc) {
+		gui_banner(g, 1, "cannot fit: %s", eb.msg);
+		gui_test_event(g, "fit %d", rc);
+		return;
+	}
+	g->dirty = 1;
+	modelview_scene_changed(g);
+	gtk_widget_queue_draw(g->tv.area);
+	panel_update(g);
+	gui_banner(g, 0, NULL);
+	gtk_label_set_text(GTK_LABEL(g->status), g->s->result.method);
+	gui_title(g);
+	gui_test_event(g, "fit 0");
+}
+
+static const char gui_css[] =
+	".error { background: #b00020; color: white; padding: 4px; }\n"
+	".banner { padding: 4px; }\n"
+	".mono { font-family: monospace; }\n";
+
+static void gui_activate(GtkApplication *app, gpointer data)
+{
+	struct gui *g = data;
+	GtkWidget *win, *root, *paned, *views, *side, *scroll;
+	GtkCssProvider *css;
+
+	if (g->win) {
+		gtk_window_present(g->win);
+		return;
+	}
+	win = gtk_application_window_new(app);
+	g->win = GTK_WINDOW(win);
+	gtk_window_set_default_size(g->win, 1200, 760);
+	gtk_application_window_set_show_menubar(GTK_APPLICATION_WINDOW(win), TRUE);
+
+	css = gtk_css_provider_new();
+	gtk_css_provider_load_from_data(css, gui_css, -1);
+	gtk_style_context_add_provider_for_display(gdk_display_get_default(),
+						   GTK_STYLE_PROVIDER(css),
+						   GTK_STYLE_PROVIDER_PRIORITY_APPLICATION);
+	g_object_unref(css);
+
+	root = gtk_box_new(GTK_ORIENTATION_VERTICAL, 0);
+	g->banner = gtk_label_new("");
+	gtk_label_set_wrap(GTK_LABEL(g->banner), TRUE);
+	gtk_widget_add_css_class(g->banner, "banner");
+	gtk_widget_set_visible(g->banner, FALSE);
+	gtk_box_append(GTK_BOX(root), g->banner);
+
+	paned = gtk_paned_new(GTK_ORIENTATION_HORIZONTAL);
+	views = gtk_paned_new(GTK_ORIENTATION_HORIZONTAL);
+	gtk_paned_set_start_child(GTK_PANED(views), texview_new(g));
+	gtk_paned_set_end_child(GTK_PANED(views), modelview_new(g));
+	gtk_paned_set_position(GTK_PANED(views), 520);
+	gtk_paned_set_start_child(GTK_PANED(paned), views);
+	side = panel_new(g);
+	scroll = gtk_scrolled_window_new();
+	gtk_scrolled_window_set_child(GTK_SCROLLED_WINDOW(scroll), side);
+	gtk_scrolled_window_set_policy(GTK_SCROLLED_WINDOW(scroll), GTK_POLICY_NEVER,
+				       GTK_POLICY_AUTOMATIC);
+	gtk_widget_set_size_request(scroll, 280, -1);
+	gtk_paned_set_end_child(GTK_PANED(paned), scroll);
+	gtk_paned_set_resize_end_child(GTK_PANED(paned), FALSE);
+	gtk_paned_set_shrink_end_child(GTK_PANED(paned), FALSE);
+	gtk_widget_set_vexpand(paned, TRUE);
+	gtk_box_append(GTK_BOX(root), paned);
+
+	g->status = gtk_label_new("");
+	gtk_label_set_xalign(GTK_LABEL(g->status), 0);
+	gtk_label_set_ellipsize(GTK_LABEL(g->status), PANGO_ELLIPSIZE_END);
+	gtk_box_append(GTK_BOX(root), g->status);
+	gtk_window_set_child(g->win, root);
+
+	gui_actions_install(g);
+	gui_test_start(g);
+
+	/* the inputs named on the command line; a bad one is shown, not fatal */
+	if (gopts.session) {
+		gui_open_session(g, gopts.session);
+	} else {
+		gui_open_model(g, gopts.model, gopts.annot);
+		if (gopts.texture)
+			gui_open_texture(g, gopts.texture, gopts.meta);
+		g->dirty = 0;
+	}
+	gui_title(g);
+	gtk_window_present(g->win);
+}
+
+static int gui_parse(int argc, char **argv, struct gui *g)
+{
+	static const struct option opts[] = {
+		{ "model", required_argument, NULL, 'm' },
+		{ "annotations", required_argument, NULL, 'a' },
+		{ "texture", required_argument, NULL, 't' },
+		{ "meta", required_argument, NULL, 'M' },
+		{ "session", required_argument, NULL, 's' },
+		{ "test-stdio", no_argument, NULL, 'T' },
+		{ "help", no_argument, NULL, 'h' },
+		{ "version", no_argument, NULL, 'V' },
+		{ 0 }
+	};
+	int c;
+
+	while ((c = getopt_long(argc, argv, "m:a:t:s:h", opts, NULL)) != -1) {
+		switch (c) {
+		case 'm': gopts.model = optarg; break;
+		case 'a': gopts.annot = optarg; break;
+		case 't': gopts.texture = optarg; break;
+		case 'M': gopts.meta = optarg; break;
+		case 's': gopts.session = optarg; break;
+		case 'T': g->test_io = 1; break;
+		case 'h': fputs(gui_usage, stdout); return 1;
+		case 'V': printf("scanfit-gtk %s\n", HOST_VERSION); return 1;
+		default:
+			fprintf(stderr, "scanfit-gtk: bad option; see scanfit-gtk --help\n");
+			return 2;
+		}
+	}
+	if (optind < argc) {
+		fprintf(stderr, "scanfit-gtk: unexpected argument '%s'; see scanfit-gtk --help\n",
+			argv[optind]);
+		return 2;
+	}
+	if (gopts.session && (gopts.model || gopts.texture)) {
+		fprintf(stderr, "scanfit-gtk: --session names its own model and texture; give "
+			"either --session or --model/--texture\n");
+		return 2;
+	}
+	if (gopts.annot && !gopts.model) {
+		fprintf(stderr, "scanfit-gtk: --annotations needs --model\n");
+		return 2;
+	}
+	if (gopts.meta && !gopts.texture) {
+		fprintf(stderr, "scanfit-gtk: --meta needs --texture\n");
+		return 2;
+	}
+	return 0;
+}
+
+int main(int argc, char **argv)
+{
+	static struct gui g;
+	int rc = gui_parse(argc, argv, &g);
+	char *args[] = { argv[0], NULL };
+
+	if (rc)
+		return rc == 1 ? 0 : rc;
+	g.state_path = getenv("SCANFIT_GTK_STATE");
+	g.tv.sel_line = -1;
+	g.tv.drag_line = -1;
+	g.s = session_new();
+	if (!g.s) {
+		fprintf(stderr, "scanfit-gtk: out of memory\n");
+		return 1;
+	}
+	/* one window per process; files come from our own options */
+	g.app = gtk_application_new(GUI_APP_ID, G_APPLICATION_NON_UNIQUE);
+	g_signal_connect(g.app, "activate", G_CALLBACK(gui_activate), &g);
+	rc = g_application_run(G_APPLICATION(g.app), 1, args);
+	g_object_unref(g.app);
+	if (g.tv.surface)
+		cairo_surface_destroy(g.tv.surface);
+	session_free(g.s);
+	return rc;
+}

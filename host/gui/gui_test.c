@@ -1,0 +1,210 @@
+/* gui_test.c - the state dump (session JSON + view state) and the --test-stdio hook tests drive the real window with (host/gui/TESTING.md). */
+#include <errno.h>
+#include <fcntl.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include <cjson/cJSON.h>
+#include <gdk/x11/gdkx.h>
+
+#include "host/gui/gui.h"
+#include "host/session/undo.h"
+
+void gui_test_event(struct gui *g, const char *fmt, ...)
+{
+	va_list ap;
+
+	if (!g->test_io)
+		return;
+	va_start(ap, fmt);
+	vprintf(fmt, ap);
+	va_end(ap);
+	putchar('\n');
+	fflush(stdout);
+}
+
+void gui_widget_to_window(struct gui *g, GtkWidget *w, double x, double y, double *X, double *Y)
+{
+	double sx = 0, sy = 0;
+
+	if (!gtk_widget_translate_coordinates(w, GTK_WIDGET(g->win), x, y, X, Y)) {
+		*X = x;
+		*Y = y;
+	}
+	/* the toplevel's origin within its surface (client-side decorations) */
+	gtk_native_get_surface_transform(GTK_NATIVE(g->win), &sx, &sy);
+	*X += sx;
+	*Y += sy;
+}
+
+static void dump_rect(struct gui *g, cJSON *o, const char *name, GtkWidget *w)
+{
+	cJSON *r = cJSON_AddObjectToObject(o, name);
+	double x, y;
+
+	gui_widget_to_window(g, w, 0, 0, &x, &y);
+	cJSON_AddNumberToObject(r, "x", x);
+	cJSON_AddNumberToObject(r, "y", y);
+	cJSON_AddNumberToObject(r, "width", gtk_widget_get_width(w));
+	cJSON_AddNumberToObject(r, "height", gtk_widget_get_height(w));
+}
+
+/* {"session": <the session file's JSON>, "app": {...}, "texture_view": {...},
+ * "model_view": {...}}: what the tests assert on. */
+static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
+{
+	cJSON *o, *sj, *a;
+	char *txt = NULL;
+
+	if (session_to_json(g->s, &txt, eb))
+		return NULL;
+	sj = cJSON_Parse(txt);
+	free(txt);
+	o = cJSON_CreateObject();
+	if (!sj || !o) {
+		cJSON_Delete(sj);
+		cJSON_Delete(o);
+		errbuf_set(eb, -ENOMEM, "out of memory");
+		return NULL;
+	}
+	cJSON_AddItemToObject(o, "session", sj);
+	a = cJSON_AddObjectToObject(o, "app");
+	cJSON_AddStringToObject(a, "session_path", g->session_path);
+	cJSON_AddBoolToObject(a, "dirty", g->dirty);
+	cJSON_AddNumberToObject(a, "changes", g->changes);
+	cJSON_AddNumberToObject(a, "undo_steps", undo_count(g->s->undo));
+	cJSON_AddNumberToObject(a, "redo_steps", undo_redo_count(g->s->undo));
+	cJSON_AddBoolToObject(a, "fitted", g->s->result.valid);
+	cJSON_AddStringToObject(a, "banner", gtk_label_get_text(GTK_LABEL(g->banner)));
+	a = cJSON_AddObjectToObject(o, "texture_view");
+	cJSON_AddNumberToObject(a, "zoom", g->tv.zoom);
+	cJSON_AddNumberToObject(a, "origin_x", g->tv.ox);
+	cJSON_AddNumberToObject(a, "origin_y", g->tv.oy);
+	cJSON_AddNumberToObject(a, "selected_line", g->tv.sel_line);
+	cJSON_AddNumberToObject(a, "selected_index", g->tv.sel_line >= 0 ? g->tv.sel_index : -1);
+	cJSON_AddNumberToObject(a, "frames", g->tv.frames);
+	dump_rect(g, a, "rect", g->tv.area);
+	a = cJSON_AddObjectToObject(o, "model_view");
+	cJSON_AddNumberToObject(a, "azimuth_deg", g->mv.view.azimuth_deg);
+	cJSON_AddNumberToObject(a, "elevation_deg", g->mv.view.elevation_deg);
+	cJSON_AddNumberToObject(a, "fov_deg", g->mv.view.fov_deg);
+	cJSON_AddNumberToObject(a, "frames", g->mv.frames);
+	cJSON_AddStringToObject(a, "gl_renderer", g->mv.gl_renderer);
+	dump_rect(g, a, "rect", g->mv.area);
+	return o;
+}
+
+int gui_state_dump(struct gui *g, const char *path, struct errbuf *eb)
+{
+	cJSON *o = gui_state_json(g, eb);
+	char *txt, tmp[SESSION_PATH_MAX + 16];
+	size_t len;
+	int fd, rc = 0;
+
+	if (!o)
+		return -ENOMEM;
+	txt = cJSON_Print(o);
+	cJSON_Delete(o);
+	if (!txt)
+		return errbuf_set(eb, -ENOMEM, "out of memory");
+	len = strlen(txt);
+	snprintf(tmp, sizeof(tmp), "%s.XXXXXX", path);
+	fd = mkostemp(tmp, O_CLOEXEC);
+	if (fd < 0) {
+		rc = errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
+		free(txt);
+		return rc;
+	}
+	if (write(fd, txt, len) != (ssize_t)len || fsync(fd))
+		rc = errbuf_set(eb, -EIO, "%s: write failed: %s", tmp, strerror(errno));
+	if (close(fd) && !rc)
+		rc = errbuf_set(eb, -EIO, "%s: close failed", tmp);
+	if (!rc && rename(tmp, path))
+		rc = errbuf_set(eb, -errno, "%s: %s", path, strerror(errno));
+	if (rc)
+		unlink(tmp);
+	free(txt);
+	return rc;
+}
+
+/* One command line from the test driver; every command answers one line. */
+static void gui_test_command(struct gui *g, char *line)
+{
+	struct errbuf eb = { "" };
+	char *arg = strchr(line, ' ');
+	double x, y, X, Y;
+
+	if (arg)
+		*arg++ = 0;
+	if (!strcmp(line, "state") && arg) {
+		if (gui_state_dump(g, arg, &eb))
+			gui_test_event(g, "error state: %s", eb.msg);
+		else
+			gui_test_event(g, "state %s", arg);
+	} else if (!strcmp(line, "window")) {
+		GdkSurface *sf = gtk_native_get_surface(GTK_NATIVE(g->win));
+		gui_test_event(g, "window %lu", GDK_IS_X11_SURFACE(sf)
+			       ? (unsigned long)gdk_x11_surface_get_xid(sf) : 0ul);
+	} else if (!strcmp(line, "tex2win") && arg && sscanf(arg, "%lf %lf", &x, &y) == 2) {
+		/* where texture pixel (x, y) is, in window coordinates */
+		double wx, wy;
+		texview_to_widget(g, x, y, &wx, &wy);
+		gui_widget_to_window(g, g->tv.area, wx, wy, &X, &Y);
+		gui_test_event(g, "tex2win %.3f %.3f", X, Y);
+	} else if (!strcmp(line, "vert2win") && arg) {
+		double wx, wy;
+		int rc = modelview_vertex_to_widget(g, (uint32_t)strtoul(arg, NULL, 10), &wx, &wy);
+		if (rc) {
+			gui_test_event(g, "vert2win none");
+		} else {
+			gui_widget_to_window(g, g->mv.area, wx, wy, &X, &Y);
+			gui_test_event(g, "vert2win %.3f %.3f", X, Y);
+		}
+	} else if (!strcmp(line, "quit")) {
+		gui_test_event(g, "bye");
+		gtk_window_destroy(g->win);
+		g->win = NULL;
+	} else {
+		gui_test_event(g, "error unknown test command '%s'", line);
+	}
+}
+
+static gboolean gui_test_readable(GIOChannel *ch, GIOCondition cond, gpointer data)
+{
+	struct gui *g = data;
+	char *line = NULL;
+	gsize len = 0, term = 0;
+	GIOStatus st;
+
+	(void)cond;
+	do {	/* every whole line already buffered */
+		st = g_io_channel_read_line(ch, &line, &len, &term, NULL);
+		if (st == G_IO_STATUS_EOF || st == G_IO_STATUS_ERROR) {
+			g_free(line);
+			/* the driver is gone: nobody is left to close the window */
+			if (g->win)
+				gtk_window_destroy(g->win);
+			g->win = NULL;
+			return G_SOURCE_REMOVE;
+		}
+		if (line && g->win) {
+			line[term] = 0;
+			gui_test_command(g, line);
+		}
+		g_free(line);
+		line = NULL;
+	} while (st == G_IO_STATUS_NORMAL &&
+		 (g_io_channel_get_buffer_condition(ch) & G_IO_IN));
+	return G_SOURCE_CONTINUE;
+}
+
+void gui_test_start(struct gui *g)
+{
+	if (!g->test_io || g->test_in)
+		return;
+	g->test_in = g_io_channel_unix_new(STDIN_FILENO);
+	g_io_add_watch(g->test_in, G_IO_IN | G_IO_HUP | G_IO_ERR, gui_test_readable, g);
+}
