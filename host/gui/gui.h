@@ -122,6 +122,9 @@ int modelview_vertex_to_widget(struct gui *g, uint32_t v, double *wx, double *wy
 /* panel.c */
 GtkWidget *panel_new(struct gui *g);
 void panel_update(struct gui *g);
+/* A panel control by its test name ("fit", "undo", "redo", "associate",
+ * "assoc-pairwise", "assoc-sides", "stage-NAME"), or NULL. */
+GtkWidget *panel_widget(struct gui *g, const char *name);
 
 /* gui_test.c: the test hook and the state dump. */
 /* Writes the session JSON + view state to path (atomically). 0 or -errno. */

@@ -77,6 +77,7 @@ static void chooser_open(struct gui *g, enum chooser_kind kind)
 		gtk_file_chooser_set_current_name(GTK_FILE_CHOOSER(d), "session.json");
 	g_signal_connect(d, "response", G_CALLBACK(chooser_response), c);
 	gtk_native_dialog_show(GTK_NATIVE_DIALOG(d));
+	gui_test_event(g, "chooser %s", titles[kind]);
 }
 
 #define ACTION(name) \

@@ -86,16 +86,22 @@ static void gui_remap(struct gui *g)
 		gtk_label_set_text(GTK_LABEL(g->status), eb.msg);
 }
 
-void gui_changed(struct gui *g, const char *label)
+static void gui_changed_remap(struct gui *g, const char *label, int remap)
 {
 	g->changes++;
 	g->dirty = 1;
-	gui_remap(g);
+	if (remap)
+		gui_remap(g);
 	modelview_scene_changed(g);
 	gtk_widget_queue_draw(g->tv.area);
 	panel_update(g);
 	gui_banner(g, 0, NULL);
 	gui_test_event(g, "change %u %s", g->changes, label ? label : "");
+}
+
+void gui_changed(struct gui *g, const char *label)
+{
+	gui_changed_remap(g, label, 1);
 }
 
 int gui_did(struct gui *g, int rc, const struct errbuf *eb, const char *what, const char *label)
@@ -120,12 +126,13 @@ static void gui_title(struct gui *g)
 	gtk_window_set_title(g->win, t);
 }
 
-/* Inputs reset the views; they are not undoable edits of the state. */
-static void gui_inputs_changed(struct gui *g, const char *what)
+/* Inputs reset the views; they are not undoable edits of the state. A
+ * session file's result is shown as saved (remap 0), not re-solved. */
+static void gui_inputs_changed(struct gui *g, const char *what, int remap)
 {
 	texview_texture_changed(g);
 	modelview_reset(g, RENDER_AZ_FRONT);
-	gui_changed(g, what);
+	gui_changed_remap(g, what, remap);
 	gui_title(g);
 }
 
@@ -138,7 +145,7 @@ int gui_open_model(struct gui *g, const char *model, const char *annot)
 		gui_banner(g, 1, "model %s: %s", model ? model : "(built-in)", eb.msg);
 		return rc;
 	}
-	gui_inputs_changed(g, "open model");
+	gui_inputs_changed(g, "open model", 1);
 	return 0;
 }
 
@@ -151,7 +158,7 @@ int gui_open_texture(struct gui *g, const char *texture, const char *meta)
 		gui_banner(g, 1, "%s", eb.msg);
 		return rc;
 	}
-	gui_inputs_changed(g, "open texture");
+	gui_inputs_changed(g, "open texture", 1);
 	return 0;
 }
 
@@ -175,7 +182,7 @@ int gui_open_session(struct gui *g, const char *path)
 	session_free(g->s);
 	g->s = n;
 	snprintf(g->session_path, sizeof(g->session_path), "%s", path);
-	gui_inputs_changed(g, "open session");
+	gui_inputs_changed(g, "open session", 0);
 	g->dirty = 0;
 	gui_title(g);
 	return 0;

@@ -163,6 +163,16 @@ static void gui_test_command(struct gui *g, char *line)
 			gui_widget_to_window(g, g->mv.area, wx, wy, &X, &Y);
 			gui_test_event(g, "vert2win %.3f %.3f", X, Y);
 		}
+	} else if (!strcmp(line, "where") && arg) {
+		/* the centre of a panel control, in window coordinates */
+		GtkWidget *w = panel_widget(g, arg);
+		if (!w || !gtk_widget_get_mapped(w)) {
+			gui_test_event(g, "where none");
+		} else {
+			gui_widget_to_window(g, w, gtk_widget_get_width(w) / 2.0,
+					     gtk_widget_get_height(w) / 2.0, &X, &Y);
+			gui_test_event(g, "where %.3f %.3f %d", X, Y, gtk_widget_get_sensitive(w));
+		}
 	} else if (!strcmp(line, "quit")) {
 		gui_test_event(g, "bye");
 		gtk_window_destroy(g->win);

@@ -233,3 +233,20 @@ void panel_update(struct gui *g)
 		 r->patch_mean_px, r->patch_max_px);
 	gtk_label_set_text(GTK_LABEL(p->method), buf);
 }
+
+GtkWidget *panel_widget(struct gui *g, const char *name)
+{
+	struct gui_panel *p = &g->panel;
+
+	if (!strcmp(name, "fit")) return p->fit;
+	if (!strcmp(name, "undo")) return p->undo;
+	if (!strcmp(name, "redo")) return p->redo;
+	if (!strcmp(name, "associate")) return p->associate;
+	if (!strcmp(name, "assoc-pairwise")) return p->assoc_pairwise;
+	if (!strcmp(name, "assoc-sides")) return p->assoc_sides;
+	for (int k = 0; k < SESSION_STAGES; k++)
+		if (!strncmp(name, "stage-", 6) &&
+		    !strcmp(name + 6, session_stage_name((enum session_stage)k)))
+			return p->stage[k];
+	return NULL;
+}
