@@ -160,6 +160,64 @@ static void test_views(void **state)
 	image_free(&tex);
 }
 
+/* The camera the GUI picks and places things with is the one that draws:
+ * an overlay point on the blue back half lands, drawn red, at the pixel
+ * render_camera_project says, and the ray through that pixel passes
+ * through the point. */
+static void test_camera(void **state)
+{
+	struct mesh m = { 0 };
+	struct image tex = { 0 }, img = { 0 };
+	struct errbuf eb = { "" };
+	struct render_egl *e;
+	double th = M_PI / 3, ph = M_PI * 150 / 180, px, py, o[3], d[3], cx, cy;
+	float p[3] = { (float)(8 * sin(th) * sin(ph)), (float)(11 * cos(th)),
+		       (float)(9 * sin(th) * cos(ph)) };
+	float front[3] = { 0, 0, 9 };
+	struct render_scene sc = { .mesh = &m, .texture = &tex, .points = p, .npoints = 1 };
+	struct render_view v = { .azimuth_deg = 150, .elevation_deg = 20 };
+	struct render_camera cam;
+
+	(void)state;
+	make_scene(&m, &tex);
+	e = render_egl_open(W, H, &eb);
+	assert_non_null(e);
+	assert_int_equal(render_gl_set_scene(render_egl_gl(e), &sc, &eb), 0);
+	assert_int_equal(render_gl_camera(render_egl_gl(e), &v, W, H, &cam), 0);
+	assert_int_equal(render_camera_project(&cam, p, W, H, &px, &py), 0);
+	assert_int_equal(render_egl_snapshot(e, &v, &img, &eb), 0);
+	{
+		const uint8_t *c = &img.pixels[((int)py * W + (int)px) * 3];
+		printf("checked: the point projects to (%.1f, %.1f), drawn %u,%u,%u there "
+		       "(overlay red on the blue back half)\n", px, py, c[0], c[1], c[2]);
+		assert_true(px > 10 && px < W - 10 && py > 10 && py < H - 10);
+		assert_true(c[0] > 200 && c[1] < 90 && c[2] < 90);
+	}
+	render_camera_ray(&cam, px, py, W, H, o, d);
+	{
+		double w[3] = { p[0] - o[0], p[1] - o[1], p[2] - o[2] };
+		double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+		double t = (w[0] * d[0] + w[1] * d[1] + w[2] * d[2]) / dd, dist2 = 0;
+		for (int k = 0; k < 3; k++)
+			dist2 += (w[k] - t * d[k]) * (w[k] - t * d[k]);
+		printf("checked: the ray through that pixel passes %.2g units from the point "
+		       "(<= 1e-4), in front of the camera (t %.2f > 0)\n", sqrt(dist2), t);
+		assert_true(sqrt(dist2) <= 1e-4 && t > 0);
+	}
+	/* the front view looks at the bounds' centre: (0, 0, 9) is the image centre */
+	v.azimuth_deg = 0;
+	v.elevation_deg = 0;
+	assert_int_equal(render_gl_camera(render_egl_gl(e), &v, W, H, &cam), 0);
+	assert_int_equal(render_camera_project(&cam, front, W, H, &cx, &cy), 0);
+	printf("checked: front view: (0, 0, 9) at (%.3f, %.3f), the centre (%d, %d) +- 1e-3\n",
+	       cx, cy, W / 2, H / 2);
+	assert_true(fabs(cx - W / 2.0) < 1e-3 && fabs(cy - H / 2.0) < 1e-3);
+	image_free(&img);
+	render_egl_close(e);
+	mesh_free(&m);
+	image_free(&tex);
+}
+
 static void test_bad_args(void **state)
 {
 	struct errbuf eb = { "" };
@@ -184,6 +242,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_views),
+		cmocka_unit_test(test_camera),
 		cmocka_unit_test(test_bad_args),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
