@@ -17,7 +17,9 @@
 #include "host/render/render.h"
 #include "host/session/session.h"
 
-#define GUI_APP_ID     "org.example.ScanFit"
+#ifndef GUI_APP_ID	/* defined once, in host/gui/gui.mk (GUI_ID) */
+#error "GUI_APP_ID comes from host/gui/gui.mk"
+#endif
 #define GUI_APP_NAME   "ScanFit"
 #define GUI_DRAG_PX    4.0	/* a press that moves less is a click */
 #define GUI_HIT_PX     7.0	/* how near a texture point a press grabs it */

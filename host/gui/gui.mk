@@ -4,12 +4,16 @@
 # a second time with -DRENDER_USE_EPOXY so that it runs in GtkGLArea's
 # context through libepoxy (libhost's own copy calls libGLESv2 for EGL).
 
+# the application id: names the .desktop, metainfo and icon files too
+GUI_ID   := org.example.ScanFit
 GUI_PKGS := gtk4 epoxy
 GUI_SRCS := $(wildcard host/gui/*.c)
 GUI_RENDER_O := $(OBJDIR)/host/gui/render_epoxy.o
 GUI_LIBS := $(call pkg_libs,$(GUI_PKGS))
 
-$(call obj,$(GUI_SRCS)): EXTRA_CFLAGS += $(call pkg_cflags,$(GUI_PKGS))
+$(call obj,$(GUI_SRCS)): EXTRA_CFLAGS += $(call pkg_cflags,$(GUI_PKGS)) -DGUI_APP_ID='"$(GUI_ID)"'
+# a changed id rebuilds the file that uses it
+$(OBJDIR)/host/gui/gui_app.o: host/gui/gui.mk
 
 $(GUI_RENDER_O): host/render/render.c
 	@mkdir -p $(dir $@)
@@ -21,3 +25,19 @@ $(BUILDDIR)/scanfit-gtk: $(call obj,$(GUI_SRCS)) $(GUI_RENDER_O) $(LIBHOST) $(LI
 	$(Q)$(CC) $(LDFLAGS) -o $@ $(link_inputs) $(GUI_LIBS) $(HOST_LIBS) $(OIIO_LIBS) $(COMMON_LIBS) $(LDLIBS)
 
 PROGRAMS += $(BUILDDIR)/scanfit-gtk
+
+# Installation of the host user's programs (the station's files are listed
+# in README.md, "Install on the station").
+PREFIX  ?= /usr/local
+DESTDIR ?=
+GUI_DATA := host/gui/data
+
+.PHONY: install
+## install: install scanfit, scanfit-gtk, its .desktop file, AppStream metainfo and icon under $(DESTDIR)$(PREFIX)
+install: $(BUILDDIR)/scanfit $(BUILDDIR)/scanfit-gtk
+	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/applications \
+		$(DESTDIR)$(PREFIX)/share/metainfo $(DESTDIR)$(PREFIX)/share/icons/hicolor/scalable/apps
+	install -m 755 $(BUILDDIR)/scanfit $(BUILDDIR)/scanfit-gtk $(DESTDIR)$(PREFIX)/bin/
+	install -m 644 $(GUI_DATA)/$(GUI_ID).desktop $(DESTDIR)$(PREFIX)/share/applications/
+	install -m 644 $(GUI_DATA)/$(GUI_ID).metainfo.xml $(DESTDIR)$(PREFIX)/share/metainfo/
+	install -m 644 $(GUI_DATA)/$(GUI_ID).svg $(DESTDIR)$(PREFIX)/share/icons/hicolor/scalable/apps/
