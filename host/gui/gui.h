@@ -37,8 +37,12 @@ struct gui_texview {
 	int sel_line, sel_index;	/* selected point, sel_line < 0: none */
 	/* a drag in progress: a point (drag_line >= 0) or the view (pan) */
 	int drag_line, drag_index, dragging;
-	double drag_x0, drag_y0, drag_ox, drag_oy, drag_tx, drag_ty;
+	double drag_x0, drag_y0;	/* where the press was (widget px) */
+	double drag_ox, drag_oy;	/* the view's origin then (pan) */
+	double drag_px0, drag_py0;	/* the dragged point's position then */
+	double drag_tx, drag_ty;	/* where the dragged point is now */
 	int drag_button;
+	int live_moved;			/* the drag has moved the point in the session */
 	unsigned frames;
 };
 
@@ -77,6 +81,8 @@ struct gui {
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
 	int test_io;			/* --test-stdio: commands in, events out */
 	int ready_sent;
+	unsigned remaps;		/* session_remap calls that succeeded */
+	double remap_last_ms, remap_max_ms;
 	GIOChannel *test_in;
 };
 
@@ -87,6 +93,9 @@ int gui_did(struct gui *g, int rc, const struct errbuf *eb, const char *what,
 	    const char *label);
 /* The state changed (one session call): re-map, redraw, follow in the panel. */
 void gui_changed(struct gui *g, const char *label);
+/* A step of an edit in progress (a point being dragged): re-map and redraw
+ * only; the edit's end calls gui_did. */
+void gui_live(struct gui *g);
 /* Shows a message in the banner (error = 1: styled as an error); NULL clears. */
 void gui_banner(struct gui *g, int error, const char *fmt, ...)
 	__attribute__((format(printf, 3, 4)));

@@ -82,8 +82,27 @@ static void gui_remap(struct gui *g)
 		return;
 	if (!s->has_meta && s->st.ncorr < SESSION_MIN_CORR)
 		return;
-	if (session_remap(s, &eb))
-		gtk_label_set_text(GTK_LABEL(g->status), eb.msg);
+	{
+		gint64 t0 = g_get_monotonic_time();
+		int rc = session_remap(s, &eb);
+		double ms = (double)(g_get_monotonic_time() - t0) / 1000;
+
+		if (rc) {
+			gtk_label_set_text(GTK_LABEL(g->status), eb.msg);
+			return;
+		}
+		g->remap_last_ms = ms;
+		if (ms > g->remap_max_ms)
+			g->remap_max_ms = ms;
+		g->remaps++;
+	}
+}
+
+void gui_live(struct gui *g)
+{
+	gui_remap(g);
+	modelview_scene_changed(g);
+	gtk_widget_queue_draw(g->tv.area);
 }
 
 static void gui_changed_remap(struct gui *g, const char *label, int remap)

@@ -79,6 +79,9 @@ static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
 	cJSON_AddNumberToObject(a, "redo_steps", undo_redo_count(g->s->undo));
 	cJSON_AddBoolToObject(a, "fitted", g->s->result.valid);
 	cJSON_AddStringToObject(a, "banner", gtk_label_get_text(GTK_LABEL(g->banner)));
+	cJSON_AddNumberToObject(a, "remaps", g->remaps);
+	cJSON_AddNumberToObject(a, "remap_last_ms", g->remap_last_ms);
+	cJSON_AddNumberToObject(a, "remap_max_ms", g->remap_max_ms);
 	a = cJSON_AddObjectToObject(o, "texture_view");
 	cJSON_AddNumberToObject(a, "zoom", g->tv.zoom);
 	cJSON_AddNumberToObject(a, "origin_x", g->tv.ox);

@@ -265,6 +265,20 @@ static void texview_select(struct gui *g, int line, int index)
 	gtk_widget_queue_draw(g->tv.area);
 }
 
+/* Moves the dragged point to (drag_tx, drag_ty), replacing the drag's
+ * previous step so that the whole drag is one undo step. */
+static int texview_live_move(struct gui *g, struct errbuf *eb)
+{
+	int rc;
+
+	if (g->tv.live_moved)
+		session_undo(g->s, NULL);
+	rc = session_line_move_point(g->s, (uint32_t)g->tv.drag_line, (uint32_t)g->tv.drag_index,
+				     g->tv.drag_tx, g->tv.drag_ty, eb);
+	g->tv.live_moved = !rc;
+	return rc;
+}
+
 static void on_drag_begin(GtkGestureDrag *gd, double x, double y, gpointer data)
 {
 	struct gui *g = data;
@@ -278,18 +292,18 @@ static void on_drag_begin(GtkGestureDrag *gd, double x, double y, gpointer data)
 	g->tv.drag_oy = g->tv.oy;
 	g->tv.dragging = 0;
 	g->tv.drag_line = -1;
+	g->tv.live_moved = 0;
 	if (g->tv.drag_button == GDK_BUTTON_PRIMARY && texview_hit(g, x, y, &line, &index)) {
 		g->tv.drag_line = line;
 		g->tv.drag_index = index;
-		g->tv.drag_tx = g->s->st.lines[line].pts[index].x;
-		g->tv.drag_ty = g->s->st.lines[line].pts[index].y;
+		g->tv.drag_tx = g->tv.drag_px0 = g->s->st.lines[line].pts[index].x;
+		g->tv.drag_ty = g->tv.drag_py0 = g->s->st.lines[line].pts[index].y;
 	}
 }
 
 static void on_drag_update(GtkGestureDrag *gd, double dx, double dy, gpointer data)
 {
 	struct gui *g = data;
-	const struct session_point *p;
 
 	(void)gd;
 	if (!g->tv.dragging && hypot(dx, dy) < GUI_DRAG_PX)
@@ -298,9 +312,13 @@ static void on_drag_update(GtkGestureDrag *gd, double dx, double dy, gpointer da
 	if (g->tv.drag_button == GDK_BUTTON_SECONDARY)
 		return;
 	if (g->tv.drag_line >= 0) {
-		p = &g->s->st.lines[g->tv.drag_line].pts[g->tv.drag_index];
-		g->tv.drag_tx = p->x + dx / g->tv.zoom;
-		g->tv.drag_ty = p->y + dy / g->tv.zoom;
+		/* the method's feedback: the mapping follows the point while it
+		 * moves; the drag stays one undo step (each step replaces the last) */
+		struct errbuf eb = { "" };
+		g->tv.drag_tx = g->tv.drag_px0 + dx / g->tv.zoom;
+		g->tv.drag_ty = g->tv.drag_py0 + dy / g->tv.zoom;
+		texview_live_move(g, &eb);
+		gui_live(g);
 	} else {
 		g->tv.ox = g->tv.drag_ox - dx / g->tv.zoom;
 		g->tv.oy = g->tv.drag_oy - dy / g->tv.zoom;
@@ -321,13 +339,13 @@ static void on_drag_end(GtkGestureDrag *gd, double dx, double dy, gpointer data)
 	(void)gd;
 	if (g->tv.dragging || hypot(dx, dy) >= GUI_DRAG_PX) {
 		if (g->tv.drag_button == GDK_BUTTON_PRIMARY && g->tv.drag_line >= 0) {
-			const struct session_point *p =
-				&g->s->st.lines[g->tv.drag_line].pts[g->tv.drag_index];
 			int line = g->tv.drag_line, index = g->tv.drag_index;
+			g->tv.drag_tx = g->tv.drag_px0 + dx / g->tv.zoom;
+			g->tv.drag_ty = g->tv.drag_py0 + dy / g->tv.zoom;
+			rc = texview_live_move(g, &eb);
 			g->tv.dragging = 0;
 			g->tv.drag_line = -1;
-			rc = session_line_move_point(g->s, (uint32_t)line, (uint32_t)index,
-						     p->x + dx / g->tv.zoom, p->y + dy / g->tv.zoom, &eb);
+			g->tv.live_moved = 0;
 			texview_select(g, line, index);
 			gui_did(g, rc, &eb, "move point", "move point");
 		} else if (g->tv.drag_line < 0) {

@@ -207,14 +207,22 @@ drag "$wx" "$wy" 20 8
 if wait_change "move point"; then
 	dump moved
 	r=$(q moved '
-(lambda a, b: "%.3f %.3f %d" % (b["x"] - a["x"], b["y"] - a["y"], a["vertex"] == b["vertex"]))(
+(lambda a, b, e: "%.3f %.3f %d %d %d %.1f %.1f" % (b["x"] - a["x"], b["y"] - a["y"], a["vertex"] == b["vertex"],
+   d["app"]["undo_steps"] - e["app"]["undo_steps"], d["app"]["remaps"] - e["app"]["remaps"],
+   d["app"]["remap_last_ms"], d["app"]["remap_max_ms"]))(
  json.load(open(sys.argv[1].replace("moved", "six")))["session"]["state"]["correspondences"][4],
- d["session"]["state"]["correspondences"][4])')
-	read -r ddx ddy same <<< "$r"
+ d["session"]["state"]["correspondences"][4], json.load(open(sys.argv[1].replace("moved", "six"))))')
+	read -r ddx ddy same dundo dremap lastms maxms <<< "$r"
 	if [ "$($PY -c "print(abs($ddx - 20) <= 1 and abs($ddy - 8) <= 1 and $same == 1)")" = True ]; then
 		pass "drag by (20, 8) px moved correspondence 5 by ($ddx, $ddy) px (20 ± 1, 8 ± 1), same vertex"
 	else
 		fail "drag by (20, 8) px moved correspondence 5 by ($ddx, $ddy), same vertex: $same"
+	fi
+	# the mapping followed the point during the drag, and the drag is one undo step
+	if [ "$dundo" = 1 ] && [ "$dremap" -ge 3 ]; then
+		pass "the drag re-mapped $dremap times while moving (>= 3; last $lastms ms, max $maxms ms) and is 1 undo step"
+	else
+		fail "the drag: $dundo undo steps (want 1), $dremap re-maps (want >= 3)"
 	fi
 else
 	die "the drag made no session change"
