@@ -82,7 +82,7 @@ for c in json.load(open(sys.argv[1]))["state"]["correspondences"]:
 # --- the app and its event lines ---------------------------------------
 EV=$T/events.log
 start_app() {
-	coproc APP { exec "$B/scanfit-gtk" --test-stdio "$@" 2>> "$T/app.err"; }
+	coproc APP { SCANFIT_GTK_STATE=$T/hotkey.json exec "$B/scanfit-gtk" --test-stdio "$@" 2>> "$T/app.err"; }
 	app_pid=$APP_PID
 	expect '^ready$' 60 || return 1
 	send window
@@ -334,6 +334,15 @@ else
 	fail "sides mode: pending $(q sides_pending 'd["session"]["state"]["pending"]'), after $(q sides 'd["session"]["state"]["correspondences"][6:]')"
 fi
 
+# --- Ctrl+Alt+D writes the same dump to $SCANFIT_GTK_STATE -------------
+xdotool key ctrl+alt+d
+if expect "^state $T/hotkey.json\$" && dump hotkey_ref &&
+	[ "$(q hotkey 'd["session"] == json.load(open(sys.argv[1].replace("hotkey", "hotkey_ref")))["session"]')" = True ]; then
+	pass "Ctrl+Alt+D wrote the state dump to \$SCANFIT_GTK_STATE, the same session as the test hook's"
+else
+	fail "Ctrl+Alt+D did not write the state dump"
+fi
+
 # --- Ctrl+S asks where (file chooser), saves; a new app reopens it -----
 xdotool key ctrl+s
 expect '^chooser Save session$'
@@ -379,8 +388,21 @@ else: print([k for k in a["state"] if a["state"][k] != b["state"].get(k)], a["re
 		send quit
 		expect '^bye$' 10
 		wait "$app_pid" 2>/dev/null
+		rc=$?
 		app_pid=
+		if [ "$rc" = 0 ]; then
+			pass "the reopened app exits with status 0"
+		else
+			fail "the reopened app exited with status $rc: $(tail -5 "$T/app.err")"
+		fi
 	else
 		fail "scanfit-gtk --session did not open: $(tail -5 "$T/app.err")"
 	fi
+fi
+
+# sanitizer reports (SAN=1) or GTK criticals from either run
+if grep -q "ERROR: AddressSanitizer\|ERROR: LeakSanitizer\|runtime error:\|Gtk-CRITICAL\|GLib-CRITICAL" "$T/app.err"; then
+	fail "the app's stderr has sanitizer or GTK critical reports: $(grep -m3 "ERROR\|runtime error\|CRITICAL" "$T/app.err")"
+else
+	pass "no sanitizer report, no GTK/GLib critical on the app's stderr ($(wc -l < "$T/app.err") lines)"
 fi
