@@ -33,6 +33,8 @@ if [ -z "${GUI_FIT_IN_XVFB:-}" ]; then
 fi
 
 export GDK_BACKEND=x11 GTK_A11Y=none NO_AT_BRIDGE=1
+# the file chooser keeps its settings: in memory, not in a dconf nobody runs
+export GSETTINGS_BACKEND=memory
 # the sanitizer build: GTK, fontconfig and Mesa keep caches until exit
 if [ "${SAN:-0}" = 1 ]; then
 	export LSAN_OPTIONS="suppressions=$PWD/tests/integration/gui_lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
@@ -96,7 +98,8 @@ expect() {
 	local re=$1 tmo=${2:-20} end=$((SECONDS + ${2:-20}))
 	while [ "$SECONDS" -le "$end" ]; do
 		if ! IFS= read -r -t "$tmo" -u "${APP[0]}" LINE; then
-			echo "    (no event matching /$re/ within ${tmo}s; last: $(tail -2 "$EV" | tr '\n' '|'))"
+			[ -n "${QUIET:-}" ] ||
+				echo "    (no event matching /$re/ within ${tmo}s; last: $(tail -2 "$EV" | tr '\n' '|'))"
 			return 1
 		fi
 		echo "$LINE" >> "$EV"
@@ -119,6 +122,26 @@ drag() {
 		move "$($PY -c "print($x + $dx * $i / 10)")" "$($PY -c "print($y + $dy * $i / 10)")"
 	done
 	xdotool mouseup 1
+}
+# chooser TITLE PATH REGEX: types PATH into the file chooser TITLE until the
+# app answers REGEX. No window manager: keys go to the window under the
+# pointer, and a dialog that has just mapped may drop the first keys, so
+# the typing is repeated (at most 5 times) while the dialog is still up.
+chooser() {
+	local title=$1 path=$2 re=$3 cw i
+	expect "^chooser $title\$" || return 1
+	for i in 1 2 3 4 5; do
+		cw=$(xdotool search --sync --onlyvisible --name "^$title\$" | head -1)
+		[ -n "$cw" ] || return 1
+		xdotool mousemove --window "$cw" 20 20
+		xdotool key ctrl+l
+		xdotool key ctrl+a
+		xdotool type --delay 5 "$path"
+		xdotool key Return
+		QUIET=1 expect "$re" 3 && return 0
+		xdotool search --onlyvisible --name "^$title\$" > /dev/null || return 1
+	done
+	return 1
 }
 NCH=0
 # wait_change LABEL: the next session change, with that label
@@ -164,6 +187,24 @@ if [ "$($PY -c "print(abs($wx - $cx) <= 1.5 and abs($wy - $cy) <= 1.5)")" = True
 	pass "left drag on the empty texture pans: texture (960, 110) now at ($wx, $wy), the view's centre ($cx, $cy) ± 1.5"
 else
 	fail "pan: texture (960, 110) at ($wx, $wy), wanted ($cx, $cy)"
+fi
+
+# the wheel zooms about the pointer: the texture pixel under it stays there
+move "$cx" "$cy"
+xdotool click 5
+expect '^view zoom ' && z1=${LINE#view zoom }
+ask tex2win 960 110 > /dev/null
+read -r _ w1x w1y <<< "$LINE"
+xdotool click 4
+expect '^view zoom ' && z2=${LINE#view zoom }
+ask tex2win 960 110 > /dev/null
+read -r _ w2x w2y <<< "$LINE"
+# the pointer sits on whole pixels: the point under it is the fixed one
+px=$(rnd "$cx") py=$(rnd "$cy")
+if [ "$($PY -c "print(abs($z1 - 0.8) < 1e-9 and abs($z2 - 1) < 1e-9 and max(abs($w1x - ($px + ($wx - $px) * 0.8)), abs($w1y - ($py + ($wy - $py) * 0.8)), abs($w2x - $wx), abs($w2y - $wy)) <= 0.01)")" = True ]; then
+	pass "wheel down / up zooms to $z1 and back to $z2 about the pointer (the texture around it scales about it, 0.01 px)"
+else
+	fail "wheel zoom: $z1, $z2; pixel at ($wx, $wy) -> ($w1x, $w1y) -> ($w2x, $w2y)"
 fi
 
 # --- pairwise: a texture point, then its vertex, six times --------------
@@ -334,6 +375,25 @@ else
 	fail "sides mode: pending $(q sides_pending 'd["session"]["state"]["pending"]'), after $(q sides 'd["session"]["state"]["correspondences"][6:]')"
 fi
 
+# --- the 3D view: the wheel zooms (field of view), a drag orbits --------
+dump view0
+read -r gx gy gw gh <<< "$(q view0 '"%(x)s %(y)s %(width)s %(height)s" % d["model_view"]["rect"]')"
+read -r v _ <<< "${MARKS[0]}"
+ask vert2win "$v" > /dev/null
+read -r _ p0x p0y <<< "$LINE"
+move "$($PY -c "print($gx + $gw / 2)")" "$($PY -c "print($gy + $gh - 40)")"
+xdotool click 5
+expect '^view fov ' && fov=${LINE#view fov }
+drag "$($PY -c "print($gx + $gw / 2)")" "$($PY -c "print($gy + $gh - 40)")" 50 0
+expect '^view orbit ' && orbit=${LINE#view orbit }
+ask vert2win "$v" > /dev/null
+read -r _ p1x p1y <<< "$LINE"
+if [ "$fov" = 27.5 ] && [ "$($PY -c "a, e = map(float, '$orbit'.split()); print(abs(a + 20) < 1e-9 and e == 0 and abs($p1x - $p0x) > 5)")" = True ]; then
+	pass "3D view: wheel widens the field of view 25 -> $fov deg, a 50 px drag orbits to azimuth/elevation $orbit, vertex $v moved ($p0x, $p0y) -> ($p1x, $p1y)"
+else
+	fail "3D view: fov $fov (want 27.5), orbit '$orbit' (want -20 0), vertex $v ($p0x, $p0y) -> ($p1x, $p1y)"
+fi
+
 # --- Ctrl+Alt+D writes the same dump to $SCANFIT_GTK_STATE -------------
 xdotool key ctrl+alt+d
 if expect "^state $T/hotkey.json\$" && dump hotkey_ref &&
@@ -345,14 +405,7 @@ fi
 
 # --- Ctrl+S asks where (file chooser), saves; a new app reopens it -----
 xdotool key ctrl+s
-expect '^chooser Save session$'
-# no window manager: keys go to the window under the pointer
-CW=$(xdotool search --sync --name '^Save session$' | head -1)
-xdotool mousemove --window "$CW" 20 20
-xdotool key ctrl+a
-xdotool type --delay 5 "$T/gui-session.json"
-xdotool key Return
-if expect "^saved $T/gui-session.json\$" 30 && [ -s "$T/gui-session.json" ]; then
+if chooser "Save session" "$T/gui-session.json" "^saved $T/gui-session.json\$" && [ -s "$T/gui-session.json" ]; then
 	dump saved
 	pass "Ctrl+S: the file chooser saved $(basename "$T/gui-session.json") ($(stat -c %s "$T/gui-session.json") bytes)"
 else
@@ -374,6 +427,7 @@ if [ -s "$T/gui-session.json" ]; then
 	if start_app --session "$T/gui-session.json"; then
 		NCH=1
 		dump reopened
+		reopened_ok=1
 		r=$($PY -c '
 import json, sys
 a = json.load(open(sys.argv[1]))["session"]; b = json.load(open(sys.argv[2]))["session"]
@@ -384,6 +438,18 @@ else: print([k for k in a["state"] if a["state"][k] != b["state"].get(k)], a["re
 			pass "the saved session reopens with the identical state and residuals"
 		else
 			fail "reopened session differs from the saved one: $r"
+		fi
+		# Ctrl+O: the texture chooser opens a copy (its metadata beside it)
+		cp "$D/texture.png" "$T/copy.png"
+		cp "$D/scan.json" "$T/copy.json"
+		move 100 100
+		xdotool key ctrl+o
+		NCH=$((NCH + 1))
+		if chooser "Open texture" "$T/copy.png" "^change $NCH open texture\$" && dump opened &&
+			[ "$(q opened 'd["session"]["texture"] == sys.argv[1].replace("opened.json", "copy.png") and d["session"]["meta"].endswith("copy.json")')" = True ]; then
+			pass "Ctrl+O: the file chooser opened copy.png with its metadata copy.json"
+		else
+			fail "Ctrl+O did not open the texture through the chooser"
 		fi
 		send quit
 		expect '^bye$' 10
