@@ -104,6 +104,9 @@ int gui_open_model(struct gui *g, const char *model, const char *annot);
 int gui_open_texture(struct gui *g, const char *texture, const char *meta);
 int gui_open_session(struct gui *g, const char *path);
 int gui_save(struct gui *g, const char *path);
+/* Writes the fitted model with its texture (format by extension, export.h);
+ * fits first when the result is stale, as scanfit export does. */
+int gui_export(struct gui *g, const char *path);
 void gui_undo(struct gui *g);
 void gui_redo(struct gui *g);
 void gui_fit(struct gui *g);

@@ -2,8 +2,9 @@
 #include <string.h>
 
 #include "host/gui/gui.h"
+#include "host/render/export.h"
 
-enum chooser_kind { CHOOSE_TEXTURE, CHOOSE_MODEL, CHOOSE_SESSION, CHOOSE_SAVE };
+enum chooser_kind { CHOOSE_TEXTURE, CHOOSE_MODEL, CHOOSE_SESSION, CHOOSE_SAVE, CHOOSE_EXPORT };
 
 struct chooser {
 	struct gui *g;
@@ -26,6 +27,7 @@ static void chooser_response(GtkNativeDialog *d, int response, gpointer data)
 			case CHOOSE_MODEL: gui_open_model(c->g, path, NULL); break;
 			case CHOOSE_SESSION: gui_open_session(c->g, path); break;
 			case CHOOSE_SAVE: gui_save(c->g, path); break;
+			case CHOOSE_EXPORT: gui_export(c->g, path); break;
 			}
 			g_free(path);
 		} else {
@@ -54,14 +56,16 @@ static void chooser_open(struct gui *g, enum chooser_kind kind)
 	static const char *const mod[] = { "*.obj", "*.ply", "*.glb", "*.gltf", "*.fbx", "*.txt",
 					   NULL };
 	static const char *const ses[] = { "*.json", NULL };
+	static const char *const exp[] = { "*.glb", "*.obj", "*.ply", "*.txt", NULL };
 	static const char *const any[] = { "*", NULL };
 	static const char *const titles[] = { "Open texture", "Open model", "Open session",
-					      "Save session" };
+					      "Save session", "Export model" };
+	int save = kind == CHOOSE_SAVE || kind == CHOOSE_EXPORT;
 	struct chooser *c = g_new0(struct chooser, 1);
 	GtkFileChooserNative *d = gtk_file_chooser_native_new(
 		titles[kind], g->win,
-		kind == CHOOSE_SAVE ? GTK_FILE_CHOOSER_ACTION_SAVE : GTK_FILE_CHOOSER_ACTION_OPEN,
-		kind == CHOOSE_SAVE ? "_Save" : "_Open", "_Cancel");
+		save ? GTK_FILE_CHOOSER_ACTION_SAVE : GTK_FILE_CHOOSER_ACTION_OPEN,
+		save ? (kind == CHOOSE_EXPORT ? "_Export" : "_Save") : "_Open", "_Cancel");
 
 	c->g = g;
 	c->kind = kind;
@@ -70,11 +74,15 @@ static void chooser_open(struct gui *g, enum chooser_kind kind)
 		chooser_filter(GTK_FILE_CHOOSER(d), "Textures", tex);
 	else if (kind == CHOOSE_MODEL)
 		chooser_filter(GTK_FILE_CHOOSER(d), "Models", mod);
+	else if (kind == CHOOSE_EXPORT)
+		chooser_filter(GTK_FILE_CHOOSER(d), "glTF binary, OBJ, PLY, thesis text", exp);
 	else
 		chooser_filter(GTK_FILE_CHOOSER(d), "Sessions", ses);
 	chooser_filter(GTK_FILE_CHOOSER(d), "All files", any);
 	if (kind == CHOOSE_SAVE)
 		gtk_file_chooser_set_current_name(GTK_FILE_CHOOSER(d), "session.json");
+	else if (kind == CHOOSE_EXPORT)
+		gtk_file_chooser_set_current_name(GTK_FILE_CHOOSER(d), "head.glb");
 	g_signal_connect(d, "response", G_CALLBACK(chooser_response), c);
 	gtk_native_dialog_show(GTK_NATIVE_DIALOG(d));
 	gui_test_event(g, "chooser %s", titles[kind]);
@@ -87,6 +95,7 @@ ACTION(open_texture) { (void)a; (void)p; chooser_open(data, CHOOSE_TEXTURE); }
 ACTION(open_model) { (void)a; (void)p; chooser_open(data, CHOOSE_MODEL); }
 ACTION(open_session) { (void)a; (void)p; chooser_open(data, CHOOSE_SESSION); }
 ACTION(save_as) { (void)a; (void)p; chooser_open(data, CHOOSE_SAVE); }
+ACTION(export) { (void)a; (void)p; chooser_open(data, CHOOSE_EXPORT); }
 ACTION(undo) { (void)a; (void)p; gui_undo(data); }
 ACTION(redo) { (void)a; (void)p; gui_redo(data); }
 ACTION(fit) { (void)a; (void)p; gui_fit(data); }
@@ -128,13 +137,14 @@ ACTION(dump_state)
 		gui_test_event(g, "state %s", g->state_path);
 }
 
+/* Closing asks first when the session has unsaved changes (gui_app.c). */
 ACTION(quit)
 {
 	struct gui *g = data;
 
 	(void)a;
 	(void)p;
-	gtk_window_destroy(g->win);
+	gtk_window_close(g->win);
 }
 
 void gui_actions_install(struct gui *g)
@@ -146,6 +156,7 @@ void gui_actions_install(struct gui *g)
 		{ .name = "open-session", .activate = act_open_session },
 		{ .name = "save", .activate = act_save },
 		{ .name = "save-as", .activate = act_save_as },
+		{ .name = "export", .activate = act_export },
 		{ .name = "undo", .activate = act_undo },
 		{ .name = "redo", .activate = act_redo },
 		{ .name = "fit", .activate = act_fit },
@@ -159,6 +170,7 @@ void gui_actions_install(struct gui *g)
 		{ "app.open-session", { "<Control><Shift>o", NULL } },
 		{ "app.save", { "<Control>s", NULL } },
 		{ "app.save-as", { "<Control><Shift>s", NULL } },
+		{ "app.export", { "<Control>e", NULL } },
 		{ "app.undo", { "<Control>z", NULL } },
 		{ "app.redo", { "<Control><Shift>z", "<Control>y", NULL } },
 		{ "app.fit", { "<Control>f", NULL } },
@@ -190,6 +202,7 @@ GMenuModel *gui_menubar_model(void)
 	sec = g_menu_new();
 	g_menu_append(sec, "_Save", "app.save");
 	g_menu_append(sec, "Save _as…", "app.save-as");
+	g_menu_append(sec, "_Export model…", "app.export");
 	g_menu_append_section(file, NULL, G_MENU_MODEL(sec));
 	g_object_unref(sec);
 	g_menu_append(file, "_Quit", "app.quit");

@@ -8,6 +8,7 @@
 
 #include "common/version.h"
 #include "host/gui/gui.h"
+#include "host/render/export.h"
 
 static const char gui_usage[] =
 	"SYNOPSIS\n"
@@ -36,8 +37,10 @@ static const char gui_usage[] =
 	"    click: pick the vertex under the pointer; drag: orbit; wheel: zoom.\n"
 	"KEYS\n"
 	"    Ctrl+O texture, Ctrl+M model, Ctrl+Shift+O session, Ctrl+S save,\n"
-	"    Ctrl+Shift+S save as, Ctrl+Z undo, Ctrl+Shift+Z redo, Ctrl+F fit,\n"
-	"    Ctrl+Alt+D write the state dump to $SCANFIT_GTK_STATE, Ctrl+Q quit.\n"
+	"    Ctrl+Shift+S save as, Ctrl+E export the fitted model (.glb, .obj, .ply,\n"
+	"    .txt), Ctrl+Z undo, Ctrl+Shift+Z redo, Ctrl+F fit,\n"
+	"    Ctrl+Alt+D write the state dump to $SCANFIT_GTK_STATE, Ctrl+Q quit (asks\n"
+	"    first when the session has unsaved changes).\n"
 	"ENVIRONMENT\n"
 	"    SCANFIT_GTK_STATE=FILE  where Ctrl+Alt+D writes the session JSON and the\n"
 	"                            view state\n";
@@ -230,6 +233,69 @@ int gui_save(struct gui *g, const char *path)
 	return 0;
 }
 
+int gui_export(struct gui *g, const char *path)
+{
+	struct errbuf eb = { "" };
+	int rc;
+
+	if (!g->s->result.valid && (rc = session_fit(g->s, &eb))) {
+		gui_banner(g, 1, "export: the session is not fitted and cannot be: %s", eb.msg);
+		return rc;
+	}
+	rc = export_mesh(path, &g->s->result.mesh, &g->s->texture, &eb);
+	if (rc) {
+		gui_banner(g, 1, "export %s: %s", path, eb.msg);
+		return rc;
+	}
+	gtk_label_set_text(GTK_LABEL(g->status), "exported");
+	gui_test_event(g, "exported %s", path);
+	return 0;
+}
+
+/* The unsaved-changes prompt: Save, Close without saving, or Cancel. */
+static void gui_close_response(GtkDialog *d, int response, gpointer data)
+{
+	struct gui *g = data;
+
+	gtk_window_destroy(GTK_WINDOW(d));
+	gui_test_event(g, "prompt %s", response == GTK_RESPONSE_ACCEPT ? "save"
+		       : response == GTK_RESPONSE_REJECT ? "discard" : "cancel");
+	if (response == GTK_RESPONSE_REJECT) {
+		g->dirty = 0;
+		gtk_window_destroy(g->win);
+	} else if (response == GTK_RESPONSE_ACCEPT) {
+		if (!*g->session_path) {
+			g_action_group_activate_action(G_ACTION_GROUP(g->app), "save-as", NULL);
+			return;
+		}
+		if (!gui_save(g, NULL))
+			gtk_window_destroy(g->win);
+	}
+}
+
+static gboolean gui_close_request(GtkWindow *w, gpointer data)
+{
+	struct gui *g = data;
+	GtkWidget *d;
+
+	(void)w;
+	if (!g->dirty)
+		return FALSE;
+	d = gtk_message_dialog_new(g->win, GTK_DIALOG_MODAL | GTK_DIALOG_DESTROY_WITH_PARENT,
+				   GTK_MESSAGE_QUESTION, GTK_BUTTONS_NONE,
+				   "Save the changes to the session before closing?");
+	gtk_message_dialog_format_secondary_text(GTK_MESSAGE_DIALOG(d),
+		"%u changes since it was opened or saved are lost otherwise.", g->changes);
+	gtk_window_set_title(GTK_WINDOW(d), "Unsaved changes");
+	gtk_dialog_add_buttons(GTK_DIALOG(d), "Close _without saving", GTK_RESPONSE_REJECT,
+			       "_Cancel", GTK_RESPONSE_CANCEL, "_Save", GTK_RESPONSE_ACCEPT, NULL);
+	gtk_dialog_set_default_response(GTK_DIALOG(d), GTK_RESPONSE_ACCEPT);
+	g_signal_connect(d, "response", G_CALLBACK(gui_close_response), g);
+	gtk_window_present(GTK_WINDOW(d));
+	gui_test_event(g, "prompt unsaved");
+	return TRUE;
+}
+
 void gui_undo(struct gui *g)
 {
 	const char *label = NULL;
@@ -334,6 +400,7 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	gtk_box_append(GTK_BOX(root), g->status);
 	gtk_window_set_child(g->win, root);
 
+	g_signal_connect(win, "close-request", G_CALLBACK(gui_close_request), g);
 	gui_actions_install(g);
 	gui_test_start(g);
 

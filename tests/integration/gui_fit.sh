@@ -5,8 +5,9 @@
 # compared with what `scanfit fit` makes of the same marks; a point dragged
 # by (20, 8) px; undo and redo from the keyboard; delete; a fit stage
 # unchecked and the fit run, with the same residuals as the CLI's; the
-# association of all points on one side, then the other; save through the
-# file chooser and reopen. Every assertion is on the app's own state dump
+# association of all points on one side, then the other; zoom, pan and
+# orbit; the unsaved-changes prompt; save through the file chooser, reopen,
+# export (byte-identical to scanfit export's), a bad texture refused. Every assertion is on the app's own state dump
 # (host/gui/TESTING.md); the test waits on the app's event lines, not on
 # sleeps. The truth (texture pixels of the landmarks, which vertex is which
 # landmark) comes from tests/support/fit_truth and the CLI, not the GUI.
@@ -140,6 +141,19 @@ chooser() {
 		xdotool key Return
 		QUIET=1 expect "$re" 3 && return 0
 		xdotool search --onlyvisible --name "^$title\$" > /dev/null || return 1
+	done
+	return 1
+}
+# dialog_key TITLE KEY REGEX: presses KEY over the dialog TITLE until the
+# app answers REGEX (the same dropped-keys caution)
+dialog_key() {
+	local title=$1 key=$2 re=$3 cw i
+	for i in 1 2 3 4 5; do
+		cw=$(xdotool search --sync --onlyvisible --name "^$title\$" | head -1)
+		[ -n "$cw" ] || return 1
+		xdotool mousemove --window "$cw" 20 20
+		xdotool key "$key"
+		QUIET=1 expect "$re" 3 && return 0
 	done
 	return 1
 }
@@ -403,6 +417,16 @@ else
 	fail "Ctrl+Alt+D did not write the state dump"
 fi
 
+# --- Ctrl+Q with unsaved changes asks first; Escape cancels -------------
+move 100 100
+xdotool key ctrl+q
+if expect '^prompt unsaved$' && dialog_key "Unsaved changes" Escape '^prompt cancel$' &&
+	ask state "$T/after_prompt.json" > /dev/null && [ "$(q after_prompt 'd["app"]["dirty"]')" = True ]; then
+	pass "Ctrl+Q with unsaved changes asks first; Escape cancels and the window stays"
+else
+	fail "the unsaved-changes prompt on Ctrl+Q"
+fi
+
 # --- Ctrl+S asks where (file chooser), saves; a new app reopens it -----
 xdotool key ctrl+s
 if chooser "Save session" "$T/gui-session.json" "^saved $T/gui-session.json\$" && [ -s "$T/gui-session.json" ]; then
@@ -411,13 +435,14 @@ if chooser "Save session" "$T/gui-session.json" "^saved $T/gui-session.json\$" &
 else
 	fail "Ctrl+S did not save through the file chooser"
 fi
-send quit
-expect '^bye$' 10
+# saved: Ctrl+Q closes at once
+move 100 100
+xdotool key ctrl+q
 wait "$app_pid" 2>/dev/null
 rc=$?
 app_pid=
 if [ "$rc" = 0 ]; then
-	pass "the app exits with status 0"
+	pass "saved, Ctrl+Q closes without asking; the app exits with status 0"
 else
 	fail "the app exited with status $rc: $(tail -5 "$T/app.err")"
 fi
@@ -439,6 +464,15 @@ else: print([k for k in a["state"] if a["state"][k] != b["state"].get(k)], a["re
 		else
 			fail "reopened session differs from the saved one: $r"
 		fi
+		# Ctrl+E exports the fitted model: the same file as scanfit export's
+		xdotool key ctrl+e
+		if chooser "Export model" "$T/gui.glb" "^exported $T/gui.glb\$" &&
+			"$B/scanfit" export "$T/gui-session.json" --glb "$T/cli.glb" > "$T/export.log" 2>&1 &&
+			cmp -s "$T/gui.glb" "$T/cli.glb"; then
+			pass "Ctrl+E: the app's glb export is byte-identical to scanfit export's of the saved session ($(stat -c %s "$T/gui.glb") bytes)"
+		else
+			fail "Ctrl+E export: $(ls -la "$T"/*.glb 2>&1 | tr '\n' ' ') $(tail -2 "$T/export.log" 2>/dev/null)"
+		fi
 		# Ctrl+O: the texture chooser opens a copy (its metadata beside it)
 		cp "$D/texture.png" "$T/copy.png"
 		cp "$D/scan.json" "$T/copy.json"
@@ -450,6 +484,15 @@ else: print([k for k in a["state"] if a["state"][k] != b["state"].get(k)], a["re
 			pass "Ctrl+O: the file chooser opened copy.png with its metadata copy.json"
 		else
 			fail "Ctrl+O did not open the texture through the chooser"
+		fi
+		# a file that is not an image: the banner says so, nothing changes
+		echo "not an image" > "$T/bad.png"
+		xdotool key ctrl+o
+		if chooser "Open texture" "$T/bad.png" '^error ' && dump after_bad &&
+			[ "$(q after_bad 'd["session"]["texture"].endswith("copy.png") and "bad.png" in d["app"]["banner"]')" = True ]; then
+			pass "a bad texture file is refused in the banner ($(q after_bad 'd["app"]["banner"]')); the open one stays"
+		else
+			fail "bad texture: $(q after_bad 'd["app"]["banner"], d["session"]["texture"]' 2>&1)"
 		fi
 		send quit
 		expect '^bye$' 10
