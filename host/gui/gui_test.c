@@ -133,6 +133,31 @@ int gui_state_dump(struct gui *g, const char *path, struct errbuf *eb)
 	return rc;
 }
 
+/* The window rendered in-process (GL content included) into a PNG. */
+static int gui_snapshot(struct gui *g, const char *path, struct errbuf *eb)
+{
+	int w = gtk_widget_get_width(GTK_WIDGET(g->win)), h = gtk_widget_get_height(GTK_WIDGET(g->win));
+	GdkPaintable *p = gtk_widget_paintable_new(GTK_WIDGET(g->win));
+	GtkSnapshot *sn = gtk_snapshot_new();
+	GskRenderNode *node;
+	GdkTexture *tex;
+	int rc = 0;
+
+	gdk_paintable_snapshot(p, GDK_SNAPSHOT(sn), w, h);
+	node = gtk_snapshot_free_to_node(sn);
+	g_object_unref(p);
+	if (!node)
+		return errbuf_set(eb, -EINVAL, "nothing to render");
+	tex = gsk_renderer_render_texture(gtk_native_get_renderer(GTK_NATIVE(g->win)), node,
+					  &GRAPHENE_RECT_INIT(0, 0, (float)w, (float)h));
+	gsk_render_node_unref(node);
+	if (!tex || !gdk_texture_save_to_png(tex, path))
+		rc = errbuf_set(eb, -EIO, "%s: cannot write the PNG", path);
+	if (tex)
+		g_object_unref(tex);
+	return rc;
+}
+
 /* One command line from the test driver; every command answers one line. */
 static void gui_test_command(struct gui *g, char *line)
 {
@@ -147,6 +172,11 @@ static void gui_test_command(struct gui *g, char *line)
 			gui_test_event(g, "error state: %s", eb.msg);
 		else
 			gui_test_event(g, "state %s", arg);
+	} else if (!strcmp(line, "snapshot") && arg) {
+		if (gui_snapshot(g, arg, &eb))
+			gui_test_event(g, "error snapshot: %s", eb.msg);
+		else
+			gui_test_event(g, "snapshot %s", arg);
 	} else if (!strcmp(line, "window")) {
 		GdkSurface *sf = gtk_native_get_surface(GTK_NATIVE(g->win));
 		gui_test_event(g, "window %lu", GDK_IS_X11_SURFACE(sf)

@@ -253,6 +253,45 @@ else
 	die "pairwise marking (ok=$ok): GUI $(q six 'd["session"]["state"]["correspondences"]') vs CLI $(q six 'c["state"]["correspondences"]')"
 fi
 
+# the window rendered in-process: the six picked vertices are drawn as red
+# feature points where vert2win says, and their texture points as red marks
+# where tex2win says (the GL content is in the picture)
+if ask snapshot "$T/snap.png" > /dev/null && [ "${LINE%% *}" = snapshot ] &&
+	/usr/bin/convert "$T/snap.png" -alpha off -depth 8 "ppm:$T/snap.ppm"; then
+	pts=
+	for i in 0 1 2 3 4 5; do
+		read -r v x y <<< "${MARKS[$i]}"
+		ask vert2win "$v" > /dev/null
+		pts="$pts ${LINE#vert2win }"
+		ask tex2win "$(q six "d['session']['state']['correspondences'][$i]['x']")" \
+			"$(q six "d['session']['state']['correspondences'][$i]['y']")" > /dev/null
+		pts="$pts ${LINE#tex2win }"
+	done
+	r=$($PY - "$T/snap.ppm" $pts <<'EOF2'
+import sys
+data = open(sys.argv[1], "rb").read()
+parts = data.split(b"\n", 3)          # P6, "W H", 255, pixels
+w, h = map(int, parts[1].split())
+pix = parts[3]
+xy = list(map(float, sys.argv[2:]))
+red = 0
+for k in range(0, len(xy), 2):
+    x, y = int(xy[k]), int(xy[k + 1])
+    r, g, b = pix[3 * (y * w + x): 3 * (y * w + x) + 3]
+    red += r > 200 and g < 90 and b < 90
+print(red, len(xy) // 2, w, h)
+EOF2
+)
+	read -r nred ntot sw sh <<< "$r"
+	if [ "$nred" = "$ntot" ] && [ "$ntot" = 12 ]; then
+		pass "snapshot ${sw}x${sh}: all 6 vertices and 6 texture marks are drawn red where vert2win / tex2win put them"
+	else
+		fail "snapshot: $nred of $ntot points red at their positions ($r)"
+	fi
+else
+	fail "snapshot: $LINE"
+fi
+
 # --- drag the fifth point by (20, 8) window px = texture px at 100 % ----
 x=$(q six 'd["session"]["state"]["correspondences"][4]["x"]')
 y=$(q six 'd["session"]["state"]["correspondences"][4]["y"]')
