@@ -63,6 +63,7 @@ struct gui_panel {
 	GtkWidget *assoc_pairwise, *assoc_sides, *associate;
 	GtkWidget *stage[SESSION_STAGES];
 	GtkWidget *fit, *undo, *redo;
+	GtkWidget *preset[3];		/* 3D view: front, three-quarter, profile */
 	GtkWidget *counts, *residuals, *method;
 	int updating;			/* set while the panel follows the state */
 };
@@ -137,7 +138,8 @@ int modelview_vertex_to_widget(struct gui *g, uint32_t v, double *wx, double *wy
 GtkWidget *panel_new(struct gui *g);
 void panel_update(struct gui *g);
 /* A panel control by its test name ("fit", "undo", "redo", "associate",
- * "assoc-pairwise", "assoc-sides", "stage-NAME"), or NULL. */
+ * "assoc-pairwise", "assoc-sides", "stage-NAME", "view-front",
+ * "view-three-quarter", "view-profile"), or NULL. */
 GtkWidget *panel_widget(struct gui *g, const char *name);
 
 /* gui_test.c: the test hook and the state dump. */

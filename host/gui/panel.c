@@ -158,6 +158,7 @@ GtkWidget *panel_new(struct gui *g)
 		static const char *const presets[] = { "Front", "¾", "Profile" };
 		for (int i = 0; i < 3; i++) {
 			GtkWidget *b = gtk_button_new_with_label(presets[i]);
+			p->preset[i] = b;
 			g_signal_connect(b, "clicked", G_CALLBACK(on_view), g);
 			gtk_box_append(GTK_BOX(row), b);
 		}
@@ -244,6 +245,9 @@ GtkWidget *panel_widget(struct gui *g, const char *name)
 	if (!strcmp(name, "associate")) return p->associate;
 	if (!strcmp(name, "assoc-pairwise")) return p->assoc_pairwise;
 	if (!strcmp(name, "assoc-sides")) return p->assoc_sides;
+	if (!strcmp(name, "view-front")) return p->preset[0];
+	if (!strcmp(name, "view-three-quarter")) return p->preset[1];
+	if (!strcmp(name, "view-profile")) return p->preset[2];
 	for (int k = 0; k < SESSION_STAGES; k++)
 		if (!strncmp(name, "stage-", 6) &&
 		    !strcmp(name + 6, session_stage_name((enum session_stage)k)))

@@ -447,6 +447,20 @@ else
 	fail "3D view: fov $fov (want 27.5), orbit '$orbit' (want -20 0), vertex $v ($p0x, $p0y) -> ($p1x, $p1y)"
 fi
 
+# the Profile preset: camera on +X, so the face (+Z) turns to the view's left
+ask where view-profile > /dev/null
+read -r _ bx by _ <<< "$LINE"
+click "$bx" "$by" 1
+expect '^view preset Profile$' && dump profile
+ask vert2win "$v" > /dev/null
+read -r _ p2x _ <<< "$LINE"
+if [ "$(q profile 'd["model_view"]["azimuth_deg"] == 90 and d["model_view"]["elevation_deg"] == 0')" = True ] &&
+	[ "$($PY -c "print($p2x < $gx + $gw / 2)")" = True ]; then
+	pass "the Profile button turns the 3D view to azimuth 90: vertex $v (the face's right side) is now left of the centre (x $p2x)"
+else
+	fail "Profile preset: $(q profile 'd["model_view"]'), vertex $v at x $p2x"
+fi
+
 # --- Ctrl+Alt+D writes the same dump to $SCANFIT_GTK_STATE -------------
 xdotool key ctrl+alt+d
 if expect "^state $T/hotkey.json\$" && dump hotkey_ref &&
