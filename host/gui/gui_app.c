@@ -489,6 +489,8 @@ int main(int argc, char **argv)
 	g_signal_connect(g.app, "activate", G_CALLBACK(gui_activate), &g);
 	rc = g_application_run(G_APPLICATION(g.app), 1, args);
 	g_object_unref(g.app);
+	if (g.test_in)
+		g_io_channel_unref(g.test_in);
 	if (g.tv.surface)
 		cairo_surface_destroy(g.tv.surface);
 	session_free(g.s);

@@ -47,7 +47,8 @@ static cairo_surface_t *texview_surface(const struct image *img)
 	return cs;
 }
 
-void texview_zoom_fit(struct gui *g)
+/* The zoom that shows the whole texture, centred (no redraw queued). */
+static void texview_fit_compute(struct gui *g)
 {
 	int w = gtk_widget_get_width(g->tv.area), h = gtk_widget_get_height(g->tv.area);
 	const struct image *t = &g->s->texture;
@@ -62,6 +63,11 @@ void texview_zoom_fit(struct gui *g)
 	/* centred */
 	g->tv.ox = -(w / g->tv.zoom - t->width) / 2;
 	g->tv.oy = -(h / g->tv.zoom - t->height) / 2;
+}
+
+void texview_zoom_fit(struct gui *g)
+{
+	texview_fit_compute(g);
 	gtk_widget_queue_draw(g->tv.area);
 }
 
@@ -149,7 +155,7 @@ static void texview_draw(GtkDrawingArea *area, cairo_t *cr, int w, int h, gpoint
 
 	(void)area;
 	if (g->tv.fitted)
-		texview_zoom_fit(g);
+		texview_fit_compute(g);
 	z = g->tv.zoom;
 	cairo_set_source_rgb(cr, 0.16, 0.16, 0.18);
 	cairo_paint(cr);
