@@ -18,8 +18,8 @@ for tool in desktop-file-validate appstreamcli; do
 	fi
 done
 if [ ! -x "$B/scanfit-gtk" ]; then
-	echo "SKIP: gui_desktop: $B/scanfit-gtk not built"
-	exit 0
+	echo "FAIL: $B/scanfit-gtk not built (make builds it with the tests: a fault of this tree, not a skip)"
+	exit 1
 fi
 
 id=$(sed -n 's/^GUI_ID *:= *//p' host/gui/gui.mk)

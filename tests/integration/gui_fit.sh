@@ -23,8 +23,8 @@ for tool in xvfb-run xdotool xauth; do
 done
 for p in scanfit-gtk scanfit tests/fit_truth; do
 	if [ ! -x "$B/$p" ]; then
-		echo "SKIP: gui_fit: $B/$p not built"
-		exit 0
+		echo "FAIL: $B/$p not built (make builds it with the tests: a fault of this tree, not a skip)"
+		exit 1
 	fi
 done
 
