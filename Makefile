@@ -28,8 +28,7 @@ DEPS_DEB := build-essential pkg-config clang libclang-rt-14-dev \
 	libsystemd-dev libcmocka-dev python3 python3-scipy python3-numpy \
 	python-matplotlib-data libdlib-dev libdlib-data libblas-dev liblapack-dev \
 	libjpeg-dev libpng-dev jq libsuitesparse-dev libsqlite3-dev sqlite3 libpq-dev postgresql \
-	postgresql-common libseccomp-dev \
-	libgtk-4-dev xvfb xauth xdotool imagemagick desktop-file-utils appstream
+	postgresql-common libseccomp-dev
 # npm packages used by tests (installed under $(BUILDDIR)/npm).
 DEPS_NPM := gltf-validator@2.0.0-dev.3.10
 

@@ -4,6 +4,9 @@
 # a second time with -DRENDER_USE_EPOXY so that it runs in GtkGLArea's
 # context through libepoxy (libhost's own copy calls libGLESv2 for EGL).
 
+# Debian packages of the GUI and of its tests in a real X window (make deps)
+DEPS_DEB += libgtk-4-dev xvfb xauth xdotool imagemagick desktop-file-utils appstream
+
 # the application id: names the .desktop, metainfo and icon files too
 GUI_ID   := org.example.ScanFit
 GUI_PKGS := gtk4 epoxy
