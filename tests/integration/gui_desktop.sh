@@ -7,8 +7,6 @@
 # desktop looks for them.
 set -u
 B=${BUILDDIR:-build}
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
 D=host/gui/data
 
 for tool in desktop-file-validate appstreamcli; do
@@ -21,6 +19,9 @@ if [ ! -x "$B/scanfit-gtk" ]; then
 	echo "FAIL: $B/scanfit-gtk not built (make builds it with the tests: a fault of this tree, not a skip)"
 	exit 1
 fi
+
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
 
 id=$(sed -n 's/^GUI_ID *:= *//p' host/gui/gui.mk)
 if [ -n "$id" ] && grep -qaF "$id" "$B/scanfit-gtk" && [ -f "$D/$id.desktop" ] &&
