@@ -140,7 +140,11 @@ chooser() {
 		xdotool type --delay 5 "$path"
 		xdotool key Return
 		QUIET=1 expect "$re" 3 && return 0
-		xdotool search --onlyvisible --name "^$title\$" > /dev/null || return 1
+		# the dialog took the path and closed: the app is still at work
+		if ! xdotool search --onlyvisible --name "^$title\$" > /dev/null; then
+			expect "$re" 60
+			return
+		fi
 	done
 	return 1
 }
