@@ -67,12 +67,21 @@ say "downloading the scan"
 
 say "fitting the default generic head to the texture"
 # Automatic landmarks use MediaPipe's Apache-2.0 face model (make deps
-# installs it); without it, or without a face found, the fit falls back to
-# the scan's metric cylindrical mapping alone.
+# installs it). The emulator's default subject wears a drawn face, not a
+# photo, and MediaPipe does not take it for a face; then this demo (only)
+# uses dlib's model, whose training data forbids commercial use; without
+# either, the fit falls back to the scan's metric cylindrical mapping alone.
 set +e
 "$FIT" fit --texture "$OUT/texture.png" --meta "$OUT/scan.json" --auto \
 	--out "$OUT/session.json" --json > "$OUT/fit-report.json" 2> "$OUT/fit.log"
 rc=$?
+if [ "$rc" -eq 7 ]; then
+	cat "$OUT/fit.log" >&2
+	echo "MediaPipe found no face on the drawn subject: the demo uses dlib's landmarks (non-commercial model) instead"
+	"$FIT" fit --texture "$OUT/texture.png" --meta "$OUT/scan.json" --auto --detector dlib \
+		--out "$OUT/session.json" --json > "$OUT/fit-report.json" 2> "$OUT/fit.log"
+	rc=$?
+fi
 set -e
 cat "$OUT/fit.log" >&2
 if [ "$rc" -eq 6 ] || [ "$rc" -eq 7 ]; then
