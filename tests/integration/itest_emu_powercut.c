@@ -19,6 +19,7 @@
 #include <unistd.h>
 #include <cmocka.h>
 
+#include "common/identity.h"
 #include "common/sha256.h"
 #include "tests/support/emu_run.h"
 
@@ -147,13 +148,15 @@ static void test_power_cuts(void **state)
 		else
 			ok++;
 	}
-	/* anything else in the store (temp files of cut stores) must be gone */
+	/* anything else in the store (temp files of cut stores) must be gone;
+	 * the station's key directory (common/identity.h) belongs there */
 	int strays = 0;
 	DIR *dir = opendir(store);
 	struct dirent *e;
 	while (dir && (e = readdir(dir))) {
 		char nm[300];
-		bool known = !strcmp(e->d_name, ".") || !strcmp(e->d_name, "..");
+		bool known = !strcmp(e->d_name, ".") || !strcmp(e->d_name, "..") ||
+			     !strcmp(e->d_name, IDENTITY_STATION_DIR);
 
 		for (int i = 0; i < n && !known; i++) {
 			snprintf(nm, sizeof(nm), "%.63s.json", names[i]);
