@@ -4,7 +4,7 @@
 # documented ranges, and scan ids over 47 characters (against the emulated
 # station: a 47-character id reaches the station whole, a 48-character one
 # is refused before anything is sent). Each case: documented exit code and a
-# message naming the problem.
+# message naming the problem. Also a text file named .png.
 set -u
 B=$(cd "${BUILDDIR:-build}" 2>/dev/null && pwd)
 T=$(mktemp -d)
@@ -25,6 +25,13 @@ expect() {
 		fail "$what: exit $rc (want $want, /$re/): $(head -c 300 "$T/err")"
 	fi
 }
+
+# A text file named .png: the decoder's own reason, not a sandbox kill (it
+# probes with access(2), which the sandbox answers ENOENT).
+printf 'not an image at all\n' > "$T/text.png"
+expect 3 "text.png: cannot open image: Not a PNG file" "a text file named .png" -- \
+	"$S" fit --texture "$T/text.png" --no-meta --out "$T/s.json"
+[ ! -e "$T/s.json" ] && pass "no session written for the text file" || fail "a session was written for the text file"
 
 # --param: refused before anything is loaded (exit 2).
 expect 2 "'nose' does not exist: a curve \(mouth_upper1" "--param nose.w_rel" -- \
