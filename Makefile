@@ -143,7 +143,7 @@ deps:
 
 ## test: build and run every test, normally and with ASan+UBSan, then the fuzzers briefly
 test: deps
-	@rm -f $(BUILDDIR)/test-results.txt $(BUILDDIR)/test-results.txt.skips
+	@rm -f $(BUILDDIR)/test-results.txt $(BUILDDIR)/test-results.txt.skips $(BUILDDIR)/test-results.txt.fails
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/san SAN=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) ARCH=arm64 BUILDDIR=$(BUILDDIR)/arm64 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal

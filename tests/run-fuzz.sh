@@ -5,6 +5,7 @@
 # $BUILDDIR/fuzz-artifacts/NAME/. So is a run that executed no input (a
 # target that returns at once, or stats that are not there).
 #
+# Failures are also appended to FILE.fails for the closing summary.
 # usage: run-fuzz.sh --seconds S --results FILE -- NAME...
 set -u
 secs=10 results=/dev/null
@@ -17,6 +18,8 @@ while [ $# -gt 0 ]; do
 	esac
 done
 bd=${BUILDDIR:-build}
+fails=/dev/null
+[ "$results" = /dev/null ] || fails=$results.fails
 tp=0 tf=0
 for name in "$@"; do
 	bin=$bd/fuzz/fuzz_$name
@@ -31,12 +34,12 @@ for name in "$@"; do
 			echo "PASS: fuzz_$name: $runs inputs in ${secs}s, no crash, leak or timeout"
 			tp=$((tp + 1))
 		else
-			echo "FAIL: fuzz_$name ran '${runs:-no}' inputs: nothing was fuzzed"
+			echo "FAIL: fuzz_$name ran '${runs:-no}' inputs: nothing was fuzzed" | tee -a "$fails"
 			tf=$((tf + 1))
 		fi
 	else
 		tail -40 "$bd/fuzz-work/$name.log"
-		echo "FAIL: fuzz_$name found a problem; reproducer in $art"
+		echo "FAIL: fuzz_$name found a problem; reproducer in $art" | tee -a "$fails"
 		tf=$((tf + 1))
 	fi
 done

@@ -8,7 +8,9 @@
 # counts as one failure, and so does one that reports no test at all.
 # Every skip must name its cause on a "SKIP: cause" line (cmocka programs
 # print it before skip()); a skip without one is a failure. The causes are
-# appended to FILE.skips ("label name: cause") for the closing summary.
+# appended to FILE.skips ("label name: cause") for the closing summary, and
+# every failure to FILE.fails ("label name: what failed"), so the closing
+# summary names each failed check, not only how many there were.
 #
 # TEST_RUNNER, when set, is the command that runs each program (qemu-aarch64
 # for the arm64 build).
@@ -50,7 +52,7 @@ for prog in "$@"; do
 		s=$(sed -n 's/^\[  SKIPPED \] \([0-9]*\) test(s), listed below.*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')
 		causes=$(grep -c '^SKIP:' "$log")
 		if [ "$s" -gt "$causes" ]; then
-			echo "FAIL: $name skipped $s test(s) but named $causes cause(s) (print \"SKIP: cause\" before skip())"
+			echo "FAIL: $name skipped $s test(s) but named $causes cause(s) (print \"SKIP: cause\" before skip())" | tee -a "$log"
 			f=$((f + 1))
 		fi
 	fi
@@ -59,14 +61,21 @@ for prog in "$@"; do
 	secs=$(( $(date +%s) - start ))
 	if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then
 		if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then
-			echo "FAIL: $name timed out after ${tmo}s"
+			echo "FAIL: $name timed out after ${tmo}s" | tee -a "$log"
 		else
-			echo "FAIL: $name exited with status $rc without reporting a failed test"
+			echo "FAIL: $name exited with status $rc without reporting a failed test" | tee -a "$log"
 		fi
 		f=$((f + 1))
 	elif [ $((p + f + s)) -eq 0 ]; then
-		echo "FAIL: $name ran no test"
+		echo "FAIL: $name ran no test" | tee -a "$log"
 		f=1
+	fi
+	if [ "$f" -gt 0 ] && [ "$results" != /dev/null ]; then
+		{ grep -E '^FAIL:|^\[  FAILED  \] [^0-9]|^\[   LINE   \]|^\[  ERROR   \] ---' "$log"
+		  [ "$rc" -ne 0 ] && echo "(exit status $rc)"
+		  true; } | head -20 | sed "s|^|$label $name: |" >> "$results.fails"
+		grep -q "^$label $name: " "$results.fails" ||
+			echo "$label $name: $f failure(s), see $log" >> "$results.fails"
 	fi
 	echo "--- [$label] $name: $p passed, $f failed, $s skipped (${secs}s)"
 	tp=$((tp + p)) tf=$((tf + f)) ts=$((ts + s))
