@@ -85,6 +85,7 @@ all:
 
 include common/common.mk
 include firmware/firmware.mk
+include board/install.mk
 ifeq ($(ARCH),arm64)
 include tests/arm64.mk
 else
@@ -92,6 +93,7 @@ include board/board.mk
 include host/host.mk
 include tests/tests.mk
 endif
+include debian/deb.mk
 
 all: $(PROGRAMS) $(TEST_PROGS)
 

@@ -36,6 +36,8 @@ ifeq ($(USE_MEDIAPIPE)$(HAVE_OPENCV_DNN),10)
 $(error WITH_MEDIAPIPE=1 but $(OPENCV_INC)/opencv2/dnn.hpp is missing (apt-get install libopencv-dnn-dev))
 endif
 MP_ONNX := $(MODELDIR)/face_landmark.onnx
+# where scanfit looks first for it (a package: its installed directory)
+MP_TREE_DIR ?= $(MODELDIR)
 
 HOST_PKGS := assimp egl glesv2 libusb-1.0 sqlite3 libpq
 HOST_CLI_SRCS := $(wildcard host/cli/*.c)
@@ -49,7 +51,7 @@ endif
 ifeq ($(USE_MEDIAPIPE),1)
 HOST_SRCS := $(filter-out host/landmarks/landmarks_mp_none.c,$(HOST_SRCS))
 $(OBJDIR)/host/landmarks/landmarks_mp_opencv.o: EXTRA_CXXFLAGS += -isystem $(OPENCV_INC) \
-	-DLANDMARKS_MP_TREE_DIR='"$(MODELDIR)"'
+	-DLANDMARKS_MP_TREE_DIR='"$(MP_TREE_DIR)"'
 MP_LIBS := -lopencv_dnn -lopencv_core
 else
 HOST_SRCS := $(filter-out host/landmarks/landmarks_mp_opencv.cpp,$(HOST_SRCS))

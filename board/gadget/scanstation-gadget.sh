@@ -51,7 +51,12 @@ start() {
 		mkdir -p "$G/functions/ffs.$NAME"
 		ln -s "$G/functions/ffs.$NAME" "$G/configs/c.1/"
 		mkdir -p "$FFS"
-		mountpoint -q "$FFS" || mount -t functionfs "$NAME" "$FFS"
+		# the endpoint files belong to the daemon's user when it exists
+		opts=""
+		if uid=$(id -u scanstation 2>/dev/null); then
+			opts="-o uid=$uid,gid=$(id -g scanstation)"
+		fi
+		mountpoint -q "$FFS" || mount -t functionfs $opts "$NAME" "$FFS"
 	else
 		# Serial function: /dev/ttyGS0, usable as soon as the UDC is bound.
 		mkdir -p "$G/functions/acm.usb0"

@@ -29,14 +29,14 @@ $(BUILDDIR)/scanfit-gtk: $(call obj,$(GUI_SRCS)) $(GUI_RENDER_O) $(LIBHOST) $(LI
 
 PROGRAMS += $(BUILDDIR)/scanfit-gtk
 
-# Installation of the host user's programs (the station's files are listed
-# in README.md, "Install on the station").
-PREFIX  ?= /usr/local
-DESTDIR ?=
+# Installation of the host user's programs (PREFIX, DESTDIR, UDEVRULESDIR:
+# board/install.mk, which also installs the station's files), with the udev
+# rule that lets users open the station and, when `make deps` fetched it,
+# the face landmark model.
 GUI_DATA := host/gui/data
 
 .PHONY: install
-## install: install scanfit, scanfit-gtk, its .desktop file, AppStream metainfo and icon under $(DESTDIR)$(PREFIX)
+## install: install scanfit, scanfit-gtk, its .desktop file, AppStream metainfo, icon and landmark model under $(DESTDIR)$(PREFIX), the udev rule in $(UDEVRULESDIR)
 install: $(BUILDDIR)/scanfit $(BUILDDIR)/scanfit-gtk
 	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/applications \
 		$(DESTDIR)$(PREFIX)/share/metainfo $(DESTDIR)$(PREFIX)/share/icons/hicolor/scalable/apps
@@ -44,3 +44,8 @@ install: $(BUILDDIR)/scanfit $(BUILDDIR)/scanfit-gtk
 	install -m 644 $(GUI_DATA)/$(GUI_ID).desktop $(DESTDIR)$(PREFIX)/share/applications/
 	install -m 644 $(GUI_DATA)/$(GUI_ID).metainfo.xml $(DESTDIR)$(PREFIX)/share/metainfo/
 	install -m 644 $(GUI_DATA)/$(GUI_ID).svg $(DESTDIR)$(PREFIX)/share/icons/hicolor/scalable/apps/
+	install -d $(DESTDIR)$(UDEVRULESDIR)
+	install -m 644 board/udev/70-scanstation.rules $(DESTDIR)$(UDEVRULESDIR)/
+	if [ -f $(MP_ONNX) ]; then install -d $(DESTDIR)$(PREFIX)/share/scanfit/models && \
+		install -m 644 $(MP_ONNX) $(MODELDIR)/NOTICE $(MODELDIR)/LICENSE.Apache-2.0 \
+			$(DESTDIR)$(PREFIX)/share/scanfit/models/; fi

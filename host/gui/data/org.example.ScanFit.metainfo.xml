@@ -25,6 +25,8 @@
   <launchable type="desktop-id">org.example.ScanFit.desktop</launchable>
   <provides>
     <binary>scanfit-gtk</binary>
+    <!-- the station on USB (common/version.h; board/udev/70-scanstation.rules) -->
+    <modalias>usb:v1209p5C4Ed*</modalias>
   </provides>
   <categories>
     <category>Graphics</category>
