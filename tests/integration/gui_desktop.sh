@@ -50,16 +50,23 @@ else
 	echo "FAIL: metainfo id / launchable or desktop Icon / Exec do not match $id"
 fi
 
-if make --no-print-directory -s BUILDDIR="$B" SAN="${SAN:-0}" DESTDIR="$T/root" PREFIX=/opt/sf install > "$T/install.log" 2>&1; then
+# the files make install puts there: the programs and desktop files, the udev
+# rule (board/install.mk's UDEVRULESDIR) and the landmark model if fetched
+want="bin/scanfit bin/scanfit-gtk share/applications/$id.desktop share/metainfo/$id.metainfo.xml
+	share/icons/hicolor/scalable/apps/$id.svg udev/70-scanstation.rules"
+[ -f models/face_landmark.onnx ] && want="$want share/scanfit/models/face_landmark.onnx
+	share/scanfit/models/NOTICE share/scanfit/models/LICENSE.Apache-2.0"
+nwant=$(wc -w <<<"$want")
+if make --no-print-directory -s BUILDDIR="$B" SAN="${SAN:-0}" DESTDIR="$T/root" PREFIX=/opt/sf \
+	UDEVRULESDIR=/opt/sf/udev install > "$T/install.log" 2>&1; then
 	missing=
-	for f in bin/scanfit bin/scanfit-gtk share/applications/$id.desktop share/metainfo/$id.metainfo.xml \
-		share/icons/hicolor/scalable/apps/$id.svg; do
+	for f in $want; do
 		[ -s "$T/root/opt/sf/$f" ] || missing="$missing $f"
 	done
 	if [ -z "$missing" ] && [ -x "$T/root/opt/sf/bin/scanfit-gtk" ] &&
 		"$T/root/opt/sf/bin/scanfit-gtk" --help | grep -q "TEXTURE VIEW" &&
-		[ "$(find "$T/root" -type f | wc -l)" = 5 ]; then
-		echo "PASS: make install DESTDIR=... PREFIX=/opt/sf installs exactly the 5 files, the installed scanfit-gtk runs"
+		[ "$(find "$T/root" -type f | wc -l)" = "$nwant" ]; then
+		echo "PASS: make install DESTDIR=... PREFIX=/opt/sf installs exactly the $nwant files, the installed scanfit-gtk runs"
 	else
 		echo "FAIL: make install: missing:$missing; installed: $(cd "$T/root" && find . -type f)"
 	fi

@@ -322,7 +322,7 @@ out=$(inroot systemd-analyze verify /lib/systemd/system/scanstationd.service /li
 [ $rc -eq 0 ] && [ -z "$out" ] && pass "systemd-analyze verify on the installed units" \
 	|| fail "systemd-analyze verify on the installed units (rc $rc): $(tr '\n' ' ' <<<"$out")"
 own=$(inroot stat -c '%U' /etc/scanstation 2>&1)
-en=$(ls "$R/etc/systemd/system/multi-user.target.wants/" 2>/dev/null | tr '\n' ' ')
+en=$(ls "$R/etc/systemd/system/multi-user.target.wants/" 2>/dev/null | grep scanstation | tr '\n' ' ')
 if [ "$own" = scanstation ] && grep -q scanstationd.service <<<"$en" && grep -q scanstation-gadget.service <<<"$en"; then
 	pass "postinst: user scanstation owns /etc/scanstation; units enabled: $en"
 else
@@ -334,18 +334,27 @@ conffiles=$(inroot dpkg-query -W -f='${Conffiles}\n' scanstation scanfit | awk '
 echo "# edited by the technician" >> "$R/etc/scanstation/station.conf"
 out=$(inroot dpkg -r scanfit scanstation 2>&1); rc=$?
 [ $rc -eq 0 ] && pass "dpkg -r scanfit scanstation" || fail "dpkg -r (rc $rc): $(tail -3 <<<"$out" | tr '\n' ' ')"
-# What the install left behind: every file of the upper layer, less dpkg's
-# own records and logs, the system user (kept on removal, Debian policy
-# 9.2.2), caches that other packages' triggers rebuild, and deb-systemd-helper's state
+# What the install left behind: every file of the upper layer that differs
+# from the real root (a cache that another package's trigger rewrote to the
+# same bytes is not left), less dpkg's own records and logs, the system user
+# (kept on removal, Debian policy 9.2.2), deb-systemd-helper's state, this
+# test's own files (the packages, /dev nodes) and what systemd-analyze
+# wrote in /run; leftover -r also allows the enable symlinks, which
+# deb-systemd-helper keeps until purge so that a reinstall keeps them.
 leftover() {
-	(cd "$T/up/u" && find . ! -type d | sed 's|^\.||') | grep -Ev \
+	local f keep='^$'
+	[ "${1:-}" = -r ] && keep='^/etc/systemd/system/multi-user\.target\.wants/scanstation(d|-gadget)\.service$'
+	(cd "$T/up/u" && find . ! -type d | sed 's|^\.||') | grep -Ev -e "$keep" \
 		-e '^/var/lib/dpkg/' -e '^/var/log/(dpkg|alternatives)\.log$' -e '^/var/cache/debconf/' \
-		-e '^/etc/(passwd|group|shadow|gshadow)-?$' -e '^/etc/\.pwd\.lock$' -e '^/etc/ld\.so\.cache$' \
-		-e '^/var/lib/systemd/deb-systemd-helper-(enabled|masked)/' \
-		-e '^/usr/share/(icons/hicolor/icon-theme\.cache|applications/mimeinfo\.cache)$' \
-		-e '^/(tmp/debs/.*|etc/machine-id|dev/(null|zero|urandom|random))$' | sort
+		-e '^/etc/(passwd|group|shadow|gshadow)-?$' -e '^/etc/\.pwd\.lock$' \
+		-e '^/var/lib/systemd/deb-systemd-helper-(enabled|masked)/' -e '^/run/systemd/' \
+		-e '^/(tmp/debs/.*|etc/machine-id|dev/(null|zero|urandom|random|ptmx))$' |
+	while read -r f; do
+		[ -f "$f" ] && [ ! -L "$f" ] && cmp -s "$f" "$R$f" && continue
+		echo "$f"
+	done | sort
 }
-left=$(leftover)
+left=$(leftover -r)
 if [ "$left" = "/etc/scanstation/station.conf" ] && grep -q 'edited by the technician' "$R/etc/scanstation/station.conf"; then
 	pass "after dpkg -r only the conffile is left, with the technician's edit: $left"
 else
