@@ -198,7 +198,7 @@ EOF
 # udev_test SYSPATH: the rule actions udevadm test applies (our files only)
 udev_test() {
 	inroot umockdev-run -d /tmp/devices.umockdev -- udevadm test --action=add "/sys$1" 2>&1 |
-		grep -E '/etc/udev/rules.d/[0-9]+-scanstation[^:]*:[0-9]+ |^(TAGS|DEVLINKS)='
+		grep -E '^[^ :]+: /etc/udev/rules.d/[0-9]+-scanstation[^:]*:[0-9]+ |^(TAGS|DEVLINKS)='
 }
 plugdev=$(getent group plugdev | cut -d: -f3)
 gpio=$(inroot getent group gpio | cut -d: -f3)
@@ -321,10 +321,10 @@ out=$(inroot ldd /usr/bin/scanfit-gtk 2>&1); rc=$?
 out=$(inroot systemd-analyze verify /lib/systemd/system/scanstationd.service /lib/systemd/system/scanstation-gadget.service 2>&1); rc=$?
 [ $rc -eq 0 ] && [ -z "$out" ] && pass "systemd-analyze verify on the installed units" \
 	|| fail "systemd-analyze verify on the installed units (rc $rc): $(tr '\n' ' ' <<<"$out")"
-own=$(inroot stat -c '%U' /etc/scanstation 2>&1)
+own=$(inroot stat -c '%U' /etc/scanstation /etc/scanstation/station.conf 2>&1 | tr '\n' ' ')
 en=$(ls "$R/etc/systemd/system/multi-user.target.wants/" 2>/dev/null | grep scanstation | tr '\n' ' ')
-if [ "$own" = scanstation ] && grep -q scanstationd.service <<<"$en" && grep -q scanstation-gadget.service <<<"$en"; then
-	pass "postinst: user scanstation owns /etc/scanstation; units enabled: $en"
+if [ "$own" = "scanstation scanstation " ] && grep -q scanstationd.service <<<"$en" && grep -q scanstation-gadget.service <<<"$en"; then
+	pass "postinst: user scanstation owns /etc/scanstation and station.conf; units enabled: $en"
 else
 	fail "postinst: /etc/scanstation owner '$own', enabled: '$en'"
 fi
