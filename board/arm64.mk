@@ -19,7 +19,9 @@ ifeq ($(ARCH),arm64)
 CROSS_COMPILE ?= aarch64-linux-gnu-
 CC         := $(CROSS_COMPILE)gcc
 CXX        := $(CROSS_COMPILE)g++
-PKG_CONFIG := PKG_CONFIG_LIBDIR=/usr/lib/aarch64-linux-gnu/pkgconfig:/usr/share/pkgconfig pkg-config
+# (override: dpkg-buildpackage -aarm64 passes PKG_CONFIG=aarch64-linux-gnu-pkg-config,
+# a wrapper that pkgconf:arm64 would bring, which is not installed)
+override PKG_CONFIG := PKG_CONFIG_LIBDIR=/usr/lib/aarch64-linux-gnu/pkgconfig:/usr/share/pkgconfig pkg-config
 BUILDDIR   ?= build/arm64
 # How the tests run the arm64 programs: user-mode qemu on the multiarch
 # libc6:arm64 (/lib/ld-linux-aarch64.so.1), which the :arm64 libraries were
