@@ -14,7 +14,7 @@
 set -u
 B=$(cd "${BUILDDIR:-build}" && pwd)
 SRC=$(cd "$(dirname "$0")/../.." && pwd)
-DEB_DIR=${DEB_DIR:-$B/deb}
+DEB_DIR=${DEB_DIR:-$SRC/build/deb}	# make deb's, also for the sanitizer run
 
 pass() { echo "PASS: $*"; }
 fail() { echo "FAIL: $*"; }
@@ -294,6 +294,29 @@ out=$(gadget bind); rc=$?
 # ---- the packages in a scratch root --------------------------------------
 ver() { sed -n "s/^#define $1 *\"\\(.*\\)\"/\\1/p" "$SRC/common/version.h"; }
 fwv=$(ver FIRMWARE_VERSION); hostv=$(ver HOST_VERSION)
+
+# ---- the arm64 station package (make deb-arm64) --------------------------
+arm_deb=$DEB_DIR/scanstation_${fwv}_arm64.deb
+if [ ! -f "$arm_deb" ]; then
+	skip "arm64 package checks: $(basename "$arm_deb") not built (make deb-arm64)"
+elif [ ! -f "$DEB_DIR/scanstation_${fwv}_amd64.deb" ]; then
+	skip "arm64 package checks: no amd64 package to compare with (make deb)"
+else
+	a=$(dpkg-deb -c "$arm_deb" | awk '{print $6}' | sort)
+	b=$(dpkg-deb -c "$DEB_DIR/scanstation_${fwv}_amd64.deb" | awk '{print $6}' | sort)
+	[ "$a" = "$b" ] && pass "arm64 scanstation package holds the same $(wc -l <<<"$a") paths as the amd64 one" \
+		|| fail "arm64 and amd64 scanstation packages differ: $(diff <(echo "$a") <(echo "$b") | grep '^[<>]' | tr '\n' ' ')"
+	mkdir -p "$T/arm" && dpkg-deb -x "$arm_deb" "$T/arm"
+	mach=$(od -An -tx1 -j18 -N2 "$T/arm/usr/sbin/scanstationd" | tr -d ' ')
+	if ! command -v qemu-aarch64 >/dev/null; then
+		skip "arm64 scanstationd --help: qemu-aarch64 not installed (make deps installs qemu-user)"
+	else
+		out=$(qemu-aarch64 -L / "$T/arm/usr/sbin/scanstationd" --help 2>&1); rc=$?
+		[ "$mach" = b700 ] && [ $rc -eq 0 ] && grep -q -- '--config FILE' <<<"$out" \
+			&& pass "arm64 package's scanstationd is an AArch64 ELF (e_machine 183) and --help runs under qemu-aarch64" \
+			|| fail "arm64 package's scanstationd: e_machine bytes $mach, --help rc $rc"
+	fi
+fi
 st_deb=$DEB_DIR/scanstation_${fwv}_amd64.deb
 sf_deb=$DEB_DIR/scanfit_${hostv}_amd64.deb
 if [ ! -f "$st_deb" ] || [ ! -f "$sf_deb" ]; then
@@ -328,6 +351,17 @@ if [ "$own" = "scanstation scanstation " ] && grep -q scanstationd.service <<<"$
 else
 	fail "postinst: /etc/scanstation owner '$own', enabled: '$en'"
 fi
+# the daemon as its user: the state directory made as StateDirectory= makes
+# it, the packaged station.conf read, the station key made in the store
+inroot install -d -o scanstation -g scanstation -m 755 /var/lib/scanstation
+out=$(inroot runuser -u scanstation -- /usr/sbin/scanstationd --fingerprint 2>&1); rc=$?
+if [ $rc -eq 0 ] && grep -Eqx '[A-Z0-9]{4}(-[A-Z0-9]{4}){3}' <<<"$out" && [ -n "$(inroot find /var/lib/scanstation -user scanstation -type f)" ]; then
+	pass "installed scanstationd --fingerprint as user scanstation: '$out', its key written under /var/lib/scanstation"
+else
+	fail "installed scanstationd --fingerprint as user scanstation (rc $rc): $out"
+fi
+# (the daemon's data is not the package's: no package removes scans)
+rm -rf "$R/var/lib/scanstation"
 conffiles=$(inroot dpkg-query -W -f='${Conffiles}\n' scanstation scanfit | awk 'NF {print $1}' | sort)
 [ "$conffiles" = /etc/scanstation/station.conf ] && pass "conffiles: $conffiles" \
 	|| fail "conffiles: '$(tr '\n' ' ' <<<"$conffiles")' (want /etc/scanstation/station.conf)"
