@@ -338,6 +338,16 @@ out=$(inroot /usr/sbin/scanstationd --help 2>&1); rc=$?
 out=$(inroot /usr/bin/scanfit --version 2>&1); rc=$?
 [ $rc -eq 0 ] && grep -q "$hostv" <<<"$out" && pass "installed scanfit --version: '$out'" \
 	|| fail "installed scanfit --version: rc $rc '$out'"
+# the packaged landmark model is the one found (a blank image: no face, exit 7)
+if [ -f "$SRC/models/face_landmark.onnx" ]; then
+	head -c 30000 /dev/zero | tr '\0' '\200' | { printf 'P5\n200 150\n255\n'; cat; } > "$R/tmp/debs/blank.pgm"
+	out=$(inroot env -u SCANFIT_FACE_MODEL /usr/bin/scanfit landmarks /tmp/debs/blank.pgm 2>&1); rc=$?
+	[ $rc -eq 7 ] && [ -f "$R/usr/share/scanfit/models/face_landmark.onnx" ] && ! grep -q 'model not found' <<<"$out" \
+		&& pass "installed scanfit landmarks loads /usr/share/scanfit/models/face_landmark.onnx (blank image: exit 7, '$(head -1 <<<"$out")')" \
+		|| fail "installed scanfit landmarks (rc $rc): $(tr '\n' ' ' <<<"$out" | cut -c1-300)"
+else
+	skip "installed landmark model: models/face_landmark.onnx not fetched (make deps), so not packaged"
+fi
 out=$(inroot ldd /usr/bin/scanfit-gtk 2>&1); rc=$?
 [ $rc -eq 0 ] && ! grep -q 'not found' <<<"$out" && pass "installed scanfit-gtk: every library it links is found" \
 	|| fail "installed scanfit-gtk: $(grep 'not found' <<<"$out" | tr '\n' ' ')"
