@@ -19,11 +19,6 @@ DEB_DIR=${DEB_DIR:-$SRC/build/deb}	# make deb's, also for the sanitizer run
 pass() { echo "PASS: $*"; }
 fail() { echo "FAIL: $*"; }
 skip() { echo "SKIP: $*"; }
-# check NAME COMMAND...: PASS or FAIL with the command's output
-check() {
-	local name=$1 out; shift
-	if out=$("$@" 2>&1); then pass "$name"; else fail "$name: $(tr '\n' ' ' <<<"$out" | cut -c1-400)"; fi
-}
 hexnorm() { printf '%04x' "$(( $1 ))"; }
 
 if [ "${SYSTEM_FILES_INNER:-}" != 1 ]; then
@@ -55,7 +50,7 @@ if [ "${SYSTEM_FILES_INNER:-}" != 1 ]; then
 	fi
 	# --- the rest runs as root in a private mount namespace ---------------
 	if [ "$(id -u)" != 0 ]; then
-		skip "systemd, udev, gadget and package checks: need root (mount namespace, overlay, chroot)"
+		skip "install-station, systemd-analyze verify, sysusers, tmpfiles, 4 udevadm tests, 6 gadget and the package checks: need root (mount namespace, overlay, chroot)"
 		exit 0
 	fi
 	if ! unshare -m true 2>/dev/null; then
@@ -99,12 +94,10 @@ if ! scratch_root; then
 fi
 
 # ---- systemd units, system user, directories -----------------------------
-install -d "$R/usr/lib/scanstation" "$R/etc/scanstation" "$R/usr/share/scanstation/boards"
-install -m 755 "$B/scanstationd" "$R/usr/sbin/scanstationd"
-install -m 755 "$SRC/board/gadget/scanstation-gadget.sh" "$R/usr/lib/scanstation/"
-install -m 644 "$SRC/board/boards/"*.conf "$R/usr/share/scanstation/boards/"
-install -m 644 "$SRC/board/station.conf.example" "$R/etc/scanstation/station.conf"
-install -m 644 "$SRC/board/systemd/"*.service "$R/etc/systemd/system/"
+# the tree's files, by the Makefile's own installation (board/install.mk)
+out=$(make --no-print-directory -s -C "$SRC" BUILDDIR="$B" SAN="${SAN:-0}" DESTDIR="$R" install-station 2>&1) \
+	&& pass "make install-station DESTDIR=<scratch root>" \
+	|| { fail "make install-station DESTDIR=<scratch root>: $(tail -3 <<<"$out" | tr '\n' ' ')"; exit 1; }
 units=$(cd "$SRC/board/systemd" && ls *.service | tr '\n' ' ')
 out=$(inroot systemd-analyze verify $(for u in $units; do echo /etc/systemd/system/$u; done) 2>&1); rc=$?
 if [ $rc -eq 0 ] && [ -z "$out" ]; then
@@ -115,7 +108,6 @@ fi
 # what the unit asks of the system exists once the sysusers file ran
 unit_user=$(sed -n 's/^User=//p' "$SRC/board/systemd/scanstationd.service")
 unit_groups=$(sed -n 's/^SupplementaryGroups=//p' "$SRC/board/systemd/scanstationd.service")
-install -m 644 "$SRC/board/sysusers/scanstation.conf" "$R/usr/lib/sysusers.d/scanstation.conf"
 out=$(inroot systemd-sysusers scanstation.conf 2>&1); rc=$?
 if [ $rc -ne 0 ]; then
 	fail "systemd-sysusers scanstation.conf (rc $rc): $out"
@@ -134,7 +126,6 @@ else
 		fail "systemd-sysusers: user $unit_user uid $uid shell $shell, not in:$missing"
 	fi
 fi
-install -m 644 "$SRC/board/tmpfiles/scanstation.conf" "$R/usr/lib/tmpfiles.d/scanstation.conf"
 out=$(inroot systemd-tmpfiles --create scanstation.conf 2>&1); rc=$?
 own=$(inroot stat -c '%U:%G' /etc/scanstation /etc/scanstation/station.conf | tr '\n' ' ')
 if [ $rc -eq 0 ] && [ "$own" = "$unit_user:$unit_user $unit_user:$unit_user " ]; then
@@ -146,7 +137,8 @@ fi
 # ---- udev rules against emulated devices ---------------------------------
 # (umockdev needs the real /sys under its emulated one)
 mount --rbind /sys "$R/sys"
-install -m 644 "$SRC/board/udev/"*.rules "$R/etc/udev/rules.d/"
+# (the host's rule comes with scanfit: make install; the station's is there)
+install -m 644 "$SRC/board/udev/70-scanstation.rules" "$R/etc/udev/rules.d/"
 cat > "$R/tmp/devices.umockdev" <<'EOF'
 P: /devices/pci0000:00/0000:00:14.0/usb1/1-1
 N: bus/usb/001/002
