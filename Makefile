@@ -143,9 +143,17 @@ deps:
 	@host/landmarks/model/fetch_model.sh $(MODELDIR) $(MODELDIR)/.cache
 	@echo "make deps: all dependencies present"
 
-## test: build and run every test, normally and with ASan+UBSan, then the fuzzers briefly
+## test: build the packages, run every test normally, with ASan+UBSan and for arm64 (qemu), then the fuzzers briefly
 test: deps
+	@mkdir -p $(BUILDDIR)
 	@rm -f $(BUILDDIR)/test-results.txt $(BUILDDIR)/test-results.txt.skips $(BUILDDIR)/test-results.txt.fails
+	@echo "=== [packages] make deb deb-arm64 (for tests/integration/system_files.sh; log in $(BUILDDIR)/deb.log)"
+	$(Q)if $(MAKE) --no-print-directory deb deb-arm64 > $(BUILDDIR)/deb.log 2>&1; then \
+		echo "PASS: the scanstation (amd64, arm64) and scanfit packages built and are lintian clean"; \
+		echo "packages 1 0 0" >> $(BUILDDIR)/test-results.txt; \
+	else tail -30 $(BUILDDIR)/deb.log; \
+		echo "FAIL: make deb deb-arm64 failed (log: $(BUILDDIR)/deb.log)" | tee -a $(BUILDDIR)/test-results.txt.fails; \
+		echo "packages 0 1 0" >> $(BUILDDIR)/test-results.txt; fi
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/san SAN=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) ARCH=arm64 BUILDDIR=$(BUILDDIR)/arm64 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal

@@ -312,7 +312,7 @@ fi
 st_deb=$DEB_DIR/scanstation_${fwv}_amd64.deb
 sf_deb=$DEB_DIR/scanfit_${hostv}_amd64.deb
 if [ ! -f "$st_deb" ] || [ ! -f "$sf_deb" ]; then
-	skip "package install/remove checks: $(basename "$st_deb") or $(basename "$sf_deb") not built (make deb builds them; make test does not, it takes minutes)"
+	skip "package install/remove checks: $(basename "$st_deb") or $(basename "$sf_deb") not built (make deb builds them; make test builds them before the suites)"
 	exit 0
 fi
 if ! scratch_root; then fail "second scratch root"; exit 1; fi

@@ -39,7 +39,14 @@ emu_start() {
 		kill -0 "$EMU_PID" 2>/dev/null || break
 		sleep 0.1
 	done
-	echo "emulator $name did not come up: $(tail -3 "$T/$name.emu.log" "$T/$name.daemon.log" 2>/dev/null | tr '\n' ' ')"
+	local how="still running after 30 s, not homed"
+	if ! kill -0 "$EMU_PID" 2>/dev/null; then
+		wait "$EMU_PID"
+		local rc=$?
+		how="exited with status $rc"
+		[ $rc -gt 128 ] && how="killed by signal $((rc - 128)) ($(kill -l $((rc - 128))))"
+	fi
+	echo "emulator $name did not come up ($how): $(tail -n 3 "$T/$name.emu.log" "$T/$name.daemon.log" 2>&1 | tr '\n' ' ')"
 	return 1
 }
 
