@@ -5,6 +5,7 @@
 #include <libgen.h>
 #include <limits.h>
 #include <math.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -367,6 +368,10 @@ int main(int argc, char **argv)
 	ssize_t n;
 	int rc;
 
+	/* The emulator talks to its peers over ptys and sockets (umockdev's,
+	 * the relay's); a peer that goes away must be an error on a write,
+	 * not a silent death of the whole station (as the daemon does). */
+	signal(SIGPIPE, SIG_IGN);
 	emu_station_config_defaults(&c);
 	if (parse(argc, argv, &c) < 0)
 		return 2;

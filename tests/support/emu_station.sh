@@ -23,8 +23,22 @@ emu_cleanup() {
 }
 
 # emu_start NAME [emulator options...]: port in $T/NAME.port, daemon log in
-# $T/NAME.daemon.log; sets EMU_PID and PORT; returns 1 if not homed in 30 s.
+# $T/NAME.daemon.log; sets EMU_PID and PORT; returns 1 if not homed in 30 s
+# (saying how the emulator ended if it did).
 emu_start() {
+	emu_start_once "$@" && return 0
+	# An emulator that ended before it wrote a single line (before its link
+	# existed) is a failure of the test bed, not of what the test checks:
+	# say so and try once more. Anything later counts.
+	if ! kill -0 "$EMU_PID" 2>/dev/null && [ ! -s "$T/$1.emu.log" ]; then
+		echo "NOTE: emulator $1 ended before its first line; starting it once more"
+		emu_start_once "$@"
+		return
+	fi
+	return 1
+}
+
+emu_start_once() {
 	local name=$1
 	shift
 	PORT=$T/$name.port
