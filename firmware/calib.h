@@ -1,7 +1,7 @@
 /* calib.h - the technician's calibration: the stored result (one JSON file
  * per version under STORAGE/calibration/), how it is applied to the
  * configuration and to every later scan, and the procedures behind each
- * CALIB_STEP kind. Internal to the daemon; main thread only.
+ * CALIB_STEP kind. Internal to the daemon.
  *
  * Files: STORAGE/calibration/calibration.json is the current version,
  * STORAGE/calibration/calibration-vNNNNNN.json every version ever written
@@ -60,7 +60,16 @@ int calib_save(struct station *st, struct errbuf *eb);
  * row0_height_mm and camera height in m. No-op at version 0. */
 void calib_apply_scan(const struct station *st, struct image *img, struct scan_meta *m);
 
-/* calib_motor.c: blocking procedures; fill json (a JSON object). */
+/* The procedures below run in the calibration worker thread (calibrate.c)
+ * and fill json (a JSON object). They end early, with an error, once
+ * calib_cancelled is true. They change st->calib and the calibrated
+ * st->cfg values only between calib_lock and calib_unlock (the main loop
+ * reads them meanwhile for STATUS and CONFIG_GET). */
+bool calib_cancelled(struct station *st);
+void calib_lock(struct station *st);
+void calib_unlock(struct station *st);
+
+/* calib_motor.c: the arm moves. */
 int calib_steps_per_rev(struct station *st, const char *params, char *json, size_t len,
 			struct errbuf *eb);
 int calib_home_offset(struct station *st, const char *params, char *json, size_t len,
@@ -76,9 +85,9 @@ int calib_flat_field(struct station *st, const char *params, char *json, size_t 
 int calib_vertical_scale(struct station *st, const char *params, char *json, size_t len,
 			 struct errbuf *eb);
 
-/* calibrate.c: called often from the procedures' loops: keeps the
- * systemd watchdog fed (the main loop is not running meanwhile) and sends
- * EV_PROGRESS op "calib" (done of total) every quarter second. */
+/* calibrate.c: called often from the procedures' loops: sends EV_PROGRESS
+ * op "calib" (done of total) every quarter second (the main loop keeps the
+ * systemd watchdog fed meanwhile). */
 void calib_tick(struct station *st, uint32_t done, uint32_t total);
 /* calibrate.c: a number from the params JSON object, or def if absent;
  * -EINVAL + eb if params is not an object or the value is not a number

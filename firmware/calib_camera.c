@@ -39,6 +39,10 @@ static int calib_grab(struct station *st, double **rgb, uint32_t *rows, struct e
 		struct capture_slit s;
 
 		calib_tick(st, n, CALIB_FRAMES);
+		if (calib_cancelled(st)) {
+			rc = -ECANCELED;
+			break;
+		}
 		rc = capture_read(st->cam, &s, CALIB_FRAME_MS);
 		if (rc == -EAGAIN)
 			rc = -ETIMEDOUT;
@@ -52,6 +56,10 @@ static int calib_grab(struct station *st, double **rgb, uint32_t *rows, struct e
 		n++;
 	}
 	capture_stop(st->cam);
+	if (rc == -ECANCELED) {
+		free(acc);
+		return errbuf_set(eb, rc, "calibration: stopped before its %d frames", CALIB_FRAMES);
+	}
 	if (rc < 0) {
 		free(acc);
 		stationd_fault(st, ST_FAULT_CAMERA, "%s: %s", st->cfg.camera.device,
@@ -133,9 +141,11 @@ int calib_exposure(struct station *st, const char *params, char *json, size_t le
 	ok = fabs(level / target - 1) <= tol;
 	/* Linear sensor: the exposure that brings the grey to the target level. */
 	want = cur * target / level;
+	calib_lock(st);
 	st->calib.has_exposure = true;
 	st->calib.exposure_us = ok ? cur : (int)lround(fmin(fmax(want, 1), 1e7));
 	rc = calib_save(st, eb);
+	calib_unlock(st);
 	if (rc == 0)
 		snprintf(json, len, "{\"measured\": %.4f, \"target\": %.3f, \"difference\": %.4f, "
 			 "\"units\": \"level 0..1\", \"configured_exposure_us\": %d, "
@@ -172,9 +182,11 @@ int calib_white_balance(struct station *st, const char *params, char *json, size
 	if (g[0] > 4 || g[2] > 4 || g[0] < 0.25 || g[2] < 0.25)
 		return errbuf_set(eb, -ERANGE, "white_balance: gains %.2f %.2f %.2f beyond 0.25..4: "
 				  "is the target grey?", g[0], g[1], g[2]);
+	calib_lock(st);
 	st->calib.has_wb = true;
 	memcpy(st->calib.wb, g, sizeof(g));
 	rc = calib_save(st, eb);
+	calib_unlock(st);
 	if (rc == 0)
 		snprintf(json, len, "{\"measured\": [%.2f, %.2f, %.2f], \"gains\": [%.4f, %.4f, %.4f], "
 			 "\"configured\": [1, 1, 1], \"difference\": %.4f, \"units\": \"gain\", "
@@ -214,8 +226,10 @@ int calib_flat_field(struct station *st, const char *params, char *json, size_t 
 	free(rgb);
 	if (mean < 2)
 		return errbuf_set(eb, -EIO, "flat_field: the image is black: place the uniform target");
+	calib_lock(st);
 	st->calib.flat_rows = rows;
 	rc = calib_save(st, eb);
+	calib_unlock(st);
 	if (rc == 0)
 		snprintf(json, len, "{\"measured\": {\"rows\": %u, \"gain_min\": %.4f, \"gain_max\": "
 			 "%.4f}, \"configured\": \"none\", \"difference\": %.4f, \"units\": \"gain\", "
@@ -296,10 +310,12 @@ int calib_vertical_scale(struct station *st, const char *params, char *json, siz
 	if (!(mm_t > 0) || rms > pitch / 20)
 		return errbuf_set(eb, -EIO, "vertical_scale: stripe edges do not fit a constant "
 				  "scale (rms %.2f mm): is this the stripes target?", rms);
+	calib_lock(st);
 	st->calib.has_scale = true;
 	st->calib.mm_per_row = mm_axis;
 	st->calib.camera_height_mm = h;
 	rc = calib_save(st, eb);
+	calib_unlock(st);
 	if (rc == 0)
 		snprintf(json, len, "{\"measured\": %.6f, \"configured\": %.6f, \"difference\": "
 			 "%.6f, \"units\": \"mm/row on the axis\", \"mm_per_row_target\": %.6f, "

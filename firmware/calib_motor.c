@@ -94,6 +94,9 @@ static int calib_move(struct station *st, int64_t steps, double sps, struct time
 		struct pollfd p = { .fd = motor_done_fd(st->motor), .events = POLLIN };
 		int ready;
 
+		if (!tail && calib_cancelled(st))
+			motor_stop(st->motor);	/* decelerates; a fault has halted it already */
+
 		if (r->capture && !cam_rc) {
 			struct capture_slit s;
 			int c = capture_read(st->cam, &s, 5);
@@ -179,9 +182,11 @@ int calib_steps_per_rev(struct station *st, const char *params, char *json, size
 	measured = llround(mean);
 	log_info("calibration steps_per_rev: %d crossings, steps between them %lld..%lld, "
 		 "mean %.3f", r.nedges, (long long)dmin, (long long)dmax, mean);
+	calib_lock(st);
 	st->calib.has_spr = true;
 	st->calib.steps_per_rev = (uint32_t)measured;
 	rc = calib_save(st, eb);
+	calib_unlock(st);
 	calib_wrap_position(st);	/* with the measured revolution once stored */
 	if (rc < 0)
 		return rc;
@@ -275,9 +280,11 @@ int calib_home_offset(struct station *st, const char *params, char *json, size_t
 	off = off > 180 ? off - 360 : off <= -180 ? off + 360 : off;
 	log_info("calibration home_offset: %zu frames, marker at step %.2f (depth %.0f%%)", r.n,
 		 ss / sw, depth * 100);
+	calib_lock(st);
 	st->calib.has_home = true;
 	st->calib.home_offset_deg = off;
 	rc = calib_save(st, eb);
+	calib_unlock(st);
 	if (rc == 0)
 		snprintf(json, len, "{\"measured\": %.4f, \"configured\": %.4f, \"difference\": "
 			 "%.4f, \"units\": \"deg\", \"marker_step\": %.3f, \"marker_depth\": %.3f, "

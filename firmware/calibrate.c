@@ -1,5 +1,6 @@
 /* calibrate.c - the technician's calibration steps (CALIB_STEP): routes
- * each kind to its procedure after the safety checks, stores the result.
+ * each kind to its procedure after the safety checks, runs it off the main
+ * loop and answers the request when it ends.
  *
  * Safety (the same rules as a scan): no latched fault, e-stop chain closed,
  * arm homed, nothing else running (state idle/ready). Kinds that move the
@@ -7,8 +8,17 @@
  * safety.confirm_timeout_s unless safety.allow_remote_start is set: a
  * remote calibration request moves the arm only with someone at the
  * station. Camera kinds do not move the arm and need no confirmation.
- * Procedures run to completion inside the request (the e-stop thread still
- * halts the motor at once; the main loop latches the fault afterwards). */
+ *
+ * The confirmation is the state machine's (ARMED, as for a host-started
+ * scan); the procedure itself runs in a worker thread while the station is
+ * CALIBRATING, so the main loop keeps answering STATUS, logs and every
+ * other request, and latches an e-stop at once (the e-stop thread has cut
+ * the driver before that). While the worker runs it owns the motor's
+ * completions, the home switch's events and the camera; the main loop
+ * leaves them alone. SCAN_ABORT or the operator's button ask it to end
+ * (the motion decelerates, a frame grab stops at the next frame); the
+ * state stays CALIBRATING until it has. A fault the worker finds is latched
+ * by the main loop when the worker has ended (stationd_fault defers it). */
 #include "firmware/calib.h"
 #include "firmware/station_priv.h"
 
@@ -17,7 +27,9 @@
 #include <math.h>
 #include <poll.h>
 #include <string.h>
-#include <systemd/sd-daemon.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <unistd.h>
 
 #include "common/log.h"
 #include "common/version.h"
@@ -47,15 +59,26 @@ int calib_param(const char *params, const char *key, double def, double lo, doub
 	return rc;
 }
 
+bool calib_cancelled(struct station *st)
+{
+	return atomic_load(&st->cal.cancel);
+}
+
+void calib_lock(struct station *st)
+{
+	pthread_mutex_lock(&st->cal.lock);
+}
+
+void calib_unlock(struct station *st)
+{
+	pthread_mutex_unlock(&st->cal.lock);
+}
+
 void calib_tick(struct station *st, uint32_t done, uint32_t total)
 {
 	int64_t now = stationd_now_ns();
 
-	if (st->watchdog_usec && now >= st->next_watchdog_ns) {
-		sd_notify(0, "WATCHDOG=1");
-		st->next_watchdog_ns = now + (int64_t)st->watchdog_usec * 1000 / 3;
-	}
-	if (now >= st->next_progress_ns) {
+	if (now >= st->cal.next_progress_ns) {
 		struct msg m = MSG_INIT(EV_PROGRESS);
 
 		m.u.ev_progress.op = "calib";
@@ -63,58 +86,8 @@ void calib_tick(struct station *st, uint32_t done, uint32_t total)
 		m.u.ev_progress.done = done;
 		m.u.ev_progress.total = total;
 		stationd_send(st, &m);
-		st->next_progress_ns = now + 250000000;
+		st->cal.next_progress_ns = now + 250000000;
 	}
-}
-
-static void calib_send_confirm(struct station *st, int confirm, int64_t left_ns,
-			       const char *text)
-{
-	struct msg m = MSG_INIT(EV_CONFIRM);
-
-	m.u.ev_confirm.confirm = (uint8_t)confirm;
-	m.u.ev_confirm.scan_id = "";
-	m.u.ev_confirm.timeout_ms = (uint32_t)(left_ns > 0 ? left_ns / 1000000 : 0);
-	m.u.ev_confirm.text = text;
-	stationd_send(st, &m);
-}
-
-/* Waits for the operator's scan button (debounced as the main loop does). */
-static int calib_confirm(struct station *st, const char *kind, struct errbuf *eb)
-{
-	int64_t deadline = stationd_now_ns() +
-			   (int64_t)st->cfg.safety.confirm_timeout_s * 1000000000;
-
-	if (st->cfg.safety.allow_remote_start)
-		return 0;
-	log_info("calibration %s: waiting %d s for the operator's scan button", kind,
-		 st->cfg.safety.confirm_timeout_s);
-	calib_send_confirm(st, ST_CONFIRM_WAITING, deadline - stationd_now_ns(),
-			   "press the scan button on the station to start the calibration");
-	for (;;) {
-		struct pollfd p = { .fd = gpio_event_fd(st->gpio, PIN_SCAN_BUTTON), .events = POLLIN };
-		struct gpio_event ev;
-		int64_t now = stationd_now_ns(), tag;
-
-		if (now >= deadline)
-			break;
-		poll(&p, 1, 10);
-		calib_tick(st, 0, 1);
-		while (gpio_event_read(st->gpio, PIN_SCAN_BUTTON, &ev) == 0)
-			debounce_edge(&st->button_db, ev.asserted, ev.t_ns, 0);
-		if (debounce_poll(&st->button_db, stationd_now_ns(), &tag) == 1) {
-			log_info("operator: scan button pressed: calibration %s confirmed", kind);
-			calib_send_confirm(st, ST_CONFIRM_CONFIRMED, 0, "confirmed by the operator");
-			return 0;
-		}
-		if (!st->sm.estop_closed || motor_estop_open(st->motor))
-			return errbuf_set(eb, -EPERM, "calibration %s: e-stop chain open", kind);
-	}
-	calib_send_confirm(st, ST_CONFIRM_TIMEOUT, 0, "the operator did not confirm in time");
-	/* DENIED, not TIMEOUT: hosts read a TIMEOUT error as link trouble. */
-	return errbuf_set(eb, -EACCES, "calibration %s: the operator did not confirm at the "
-			  "station within %d s (press the scan button, or set "
-			  "safety.allow_remote_start)", kind, st->cfg.safety.confirm_timeout_s);
 }
 
 static int calib_ready(struct station *st, const char *kind, bool moves, struct errbuf *eb)
@@ -130,7 +103,7 @@ static int calib_ready(struct station *st, const char *kind, bool moves, struct 
 	if (moves && !st->sm.homed)
 		return errbuf_set(eb, -ENOTCONN, "calibration %s: the arm is not homed; home first",
 				  kind);
-	return moves ? calib_confirm(st, kind, eb) : 0;
+	return 0;
 }
 
 static const struct {
@@ -147,30 +120,169 @@ static const struct {
 	{ "camera_height", false, calib_vertical_scale },	/* measured together */
 };
 
-int calibrate_step(struct station *st, const char *kind, const char *params,
-		   char *json, size_t json_len, int *done, struct errbuf *eb)
+/* ---- the worker -------------------------------------------------------- */
+
+static void *calib_worker(void *arg)
 {
+	struct station *st = arg;
+	struct calib_job *j = &st->cal;
+	uint64_t one = 1;
+
+	j->rc = calib_kinds[j->kind].fn(st, j->params, j->json, sizeof(j->json), &j->eb);
+	if (j->rc < 0 && atomic_load(&j->cancel) && !j->fault)
+		j->rc = errbuf_set(&j->eb, -ECANCELED, "calibration %s: aborted (%s)",
+				   calib_kinds[j->kind].kind, j->cancel_why);
+	if (write(j->done_fd, &one, sizeof(one)) < 0) {
+		/* eventfd with room: cannot fail */
+	}
+	return NULL;
+}
+
+bool calib_in_worker(const struct station *st)
+{
+	return st->cal.running && pthread_equal(pthread_self(), st->cal.thread);
+}
+
+void calib_defer_fault(struct station *st, enum st_fault f, const char *text)
+{
+	if (st->cal.fault)
+		return;		/* the first cause stays */
+	st->cal.fault = f;
+	snprintf(st->cal.fault_text, sizeof(st->cal.fault_text), "%s", text);
+}
+
+int calib_start(struct station *st)
+{
+	struct calib_job *j = &st->cal;
 	int rc;
 
-	if (json_len)
-		json[0] = 0;
-	*done = 0;
+	atomic_store(&j->cancel, false);
+	j->fault = ST_FAULT_NONE;
+	j->fault_text[0] = 0;
+	j->json[0] = 0;
+	j->eb.msg[0] = 0;
+	j->rc = 0;
+	j->next_progress_ns = 0;
+	log_info("calibration %s: start (params %s)", calib_kinds[j->kind].kind,
+		 j->params[0] ? j->params : "{}");
+	/* running before the thread exists: the worker's first stationd_fault
+	 * must already be deferred. */
+	j->running = true;
+	rc = pthread_create(&j->thread, NULL, calib_worker, st);
+	if (rc) {
+		j->running = false;
+		j->rc = errbuf_set(&j->eb, -rc, "calibration: cannot start its thread: %s",
+				   strerror(rc));
+		calib_finish(st);
+		return -rc;
+	}
+	return 0;
+}
+
+void calib_cancel(struct station *st, const char *why)
+{
+	if (!st->cal.running || atomic_load(&st->cal.cancel))
+		return;
+	snprintf(st->cal.cancel_why, sizeof(st->cal.cancel_why), "%s", why);
+	atomic_store(&st->cal.cancel, true);
+	log_info("calibration %s: stopping (%s)", calib_kinds[st->cal.kind].kind, why);
+}
+
+void calib_finish(struct station *st)
+{
+	struct calib_job *j = &st->cal;
+	const char *kind = calib_kinds[j->kind].kind;
+	uint64_t v;
+	char reason[160];
+
+	if (j->running) {
+		pthread_join(j->thread, NULL);
+		j->running = false;
+		if (read(j->done_fd, &v, sizeof(v)) < 0) {
+			/* already drained */
+		}
+	}
+	if (j->fault)
+		stationd_fault(st, j->fault, "%s", j->fault_text);
+	if (st->sm.state == ST_FAULT && j->rc == -ECANCELED)
+		j->rc = errbuf_set(&j->eb, -EPERM, "calibration %s: stopped by a fault: %s", kind,
+				   st->sm.fault_text);
+	if (j->rc < 0)
+		log_warn("calibration %s: %s", kind, j->eb.msg);
+	else
+		log_info("calibration %s: %s", kind, j->json);
+	snprintf(reason, sizeof(reason), "calibration %s %s", kind,
+		 j->rc == 0 ? "done" : j->rc == -ECANCELED ? "aborted" : "failed");
+	if (st->sm.state == ST_CALIBRATING)
+		stationd_event(st, ST_EV_CALIB_DONE, 0, reason, NULL);
+	if (j->req_id) {
+		serve_calib_reply(st, j->req_id, kind, j->rc, j->rc < 0 ? j->eb.msg : j->json);
+		j->req_id = 0;
+	}
+	free(j->params);
+	j->params = NULL;
+}
+
+void calib_confirm_ended(struct station *st, enum st_state to, const char *reason)
+{
+	struct calib_job *j = &st->cal;
+	const char *kind = calib_kinds[j->kind].kind;
+	char text[320];
+	int rc = -ECANCELED;
+
+	if (!j->req_id || j->running || to == ST_CALIBRATING)
+		return;
+	if (to == ST_IDLE && st->sm.confirm == ST_CONFIRM_TIMEOUT) {
+		/* DENIED, not TIMEOUT: hosts read a TIMEOUT error as link trouble. */
+		rc = -EACCES;
+		snprintf(text, sizeof(text), "calibration %s: the operator did not confirm at the "
+			 "station within %d s (press the scan button, or set "
+			 "safety.allow_remote_start)", kind, st->cfg.safety.confirm_timeout_s);
+	} else {
+		if (to == ST_FAULT)
+			rc = -EPERM;
+		snprintf(text, sizeof(text), "calibration %s: %s", kind, reason);
+	}
+	log_warn("%s", text);
+	serve_calib_reply(st, j->req_id, kind, rc, text);
+	j->req_id = 0;
+	free(j->params);
+	j->params = NULL;
+}
+
+int calibrate_request(struct station *st, uint32_t req_id, const char *kind,
+		      const char *params, struct errbuf *eb)
+{
+	const char *why = NULL;
+	int rc;
+
 	if (!st->calib.loaded)
 		calib_load(st, eb);
+	eb->msg[0] = 0;
 	for (size_t i = 0; i < sizeof(calib_kinds) / sizeof(calib_kinds[0]); i++) {
 		if (!kind || strcmp(kind, calib_kinds[i].kind) != 0)
 			continue;
+		if (st->cal.running || st->cal.req_id)
+			return errbuf_set(eb, -EBUSY, "calibration %s: calibration %s is still "
+					  "running", kind, calib_kinds[st->cal.kind].kind);
 		rc = calib_ready(st, kind, calib_kinds[i].moves, eb);
 		if (rc < 0)
 			return rc;
-		log_info("calibration %s: start (params %s)", kind, params && *params ? params : "{}");
-		rc = calib_kinds[i].fn(st, params, json, json_len, eb);
+		st->cal.params = strdup(params ? params : "");
+		if (!st->cal.params)
+			return errbuf_set(eb, -ENOMEM, "calibration: out of memory");
+		st->cal.kind = i;
+		st->cal.req_id = req_id;
+		rc = stationd_event(st, ST_EV_CALIB_REQUEST, calib_kinds[i].moves, NULL, &why);
 		if (rc < 0) {
-			log_warn("calibration %s: %s", kind, eb->msg);
-			return rc;
+			st->cal.req_id = 0;
+			free(st->cal.params);
+			st->cal.params = NULL;
+			return errbuf_set(eb, rc, "calibration %s: %s", kind, why ? why : "refused");
 		}
-		log_info("calibration %s: %s", kind, json);
-		*done = 1;
+		if (st->sm.state == ST_ARMED)
+			log_info("calibration %s: waiting %d s for the operator's scan button", kind,
+				 st->cfg.safety.confirm_timeout_s);
 		return 0;
 	}
 	return errbuf_set(eb, -ENOTSUP, "calibration '%s' is not known to firmware %s (kinds: "

@@ -7,6 +7,7 @@
 
 static const char *const st_names[ST_COUNT] = {
 	"boot", "homing", "idle", "armed", "scanning", "stitching", "done", "fault",
+	"calibrating",
 };
 
 const char *st_state_name(enum st_state s)
@@ -39,6 +40,7 @@ int st_proto_state_of(enum st_state s, bool homed, enum st_fault fault)
 	case ST_STITCHING: return 6;
 	case ST_DONE: return 3;
 	case ST_FAULT: return fault == ST_FAULT_ESTOP ? 10 : 9;
+	case ST_CALIBRATING: return 8;
 	default: return 9;
 	}
 }
@@ -97,6 +99,8 @@ static int st_arm(struct st_machine *m, enum st_pending what, int64_t now_ns)
 	m->confirm_deadline_ns = now_ns + m->confirm_timeout_ns;
 	st_go(m, ST_ARMED, what == ST_PENDING_SCAN ?
 	      "host requested a scan; waiting for the operator's button" :
+	      what == ST_PENDING_CALIB ?
+	      "host requested a calibration that moves the arm; waiting for the operator's button" :
 	      "host requested homing; waiting for the operator's button");
 	return ST_ACT_CONFIRM_WAIT;
 }
@@ -117,6 +121,8 @@ static int st_fault(struct st_machine *m, int arg, const char *text)
 		m->confirm = ST_CONFIRM_DECLINED;
 		act |= ST_ACT_CONFIRM_END;
 	}
+	if (from == ST_CALIBRATING)
+		act |= ST_ACT_CANCEL_CALIB;
 	/* A motor fault loses the arm's position. */
 	if (m->fault == ST_FAULT_ESTOP || m->fault == ST_FAULT_STALL ||
 	    m->fault == ST_FAULT_HOME_NOT_FOUND || from == ST_HOMING)
@@ -147,7 +153,8 @@ int st_handle(struct st_machine *m, enum st_event ev, int arg, const char *text,
 			return ST_ACT_DISABLE_DRIVER;
 		}
 		if (ev == ST_EV_TICK || ev == ST_EV_HOMED || ev == ST_EV_MOTION_DONE ||
-		    ev == ST_EV_STITCH_DONE || ev == ST_EV_ABORT || ev == ST_EV_BUTTON)
+		    ev == ST_EV_STITCH_DONE || ev == ST_EV_ABORT || ev == ST_EV_BUTTON ||
+		    ev == ST_EV_CALIB_DONE)
 			return 0;	/* late completions of what the fault stopped */
 		return st_refuse(why, -EPERM, "a fault is latched; reset it first");
 	}
@@ -195,6 +202,18 @@ int st_handle(struct st_machine *m, enum st_event ev, int arg, const char *text,
 				return st_arm(m, ST_PENDING_SCAN, now_ns);
 			st_go(m, ST_SCANNING, "host started a scan (remote start allowed)");
 			return ST_ACT_START_SCAN;
+		case ST_EV_CALIB_REQUEST:
+			if (arg) {
+				if ((rc = st_motion_allowed(m, why)) < 0)
+					return rc;
+				if (!m->homed)
+					return st_refuse(why, -ENOTCONN, "the arm is not homed");
+				if (!m->allow_remote_start)
+					return st_arm(m, ST_PENDING_CALIB, now_ns);
+			}
+			st_go(m, ST_CALIBRATING, arg ? "host started a calibration (remote start "
+			      "allowed)" : "host started a camera calibration");
+			return ST_ACT_START_CALIB;
 		case ST_EV_ABORT:
 		case ST_EV_TICK:
 			return 0;
@@ -212,6 +231,11 @@ int st_handle(struct st_machine *m, enum st_event ev, int arg, const char *text,
 				m->pending = ST_PENDING_NONE;
 				st_go(m, ST_HOMING, "operator confirmed homing");
 				return ST_ACT_CONFIRM_END | ST_ACT_START_HOMING;
+			}
+			if (m->pending == ST_PENDING_CALIB) {
+				m->pending = ST_PENDING_NONE;
+				st_go(m, ST_CALIBRATING, "operator confirmed the calibration");
+				return ST_ACT_CONFIRM_END | ST_ACT_START_CALIB;
 			}
 			m->pending = ST_PENDING_NONE;
 			st_go(m, ST_SCANNING, "operator confirmed the scan");
@@ -278,6 +302,23 @@ int st_handle(struct st_machine *m, enum st_event ev, int arg, const char *text,
 			return 0;
 		default:
 			return st_refuse(why, -EBUSY, "the scan is being stitched");
+		}
+
+	case ST_CALIBRATING:
+		/* The state stays until the procedure has ended (its motion
+		 * stopped, its devices released): only then may anything else
+		 * start. An abort or the operator's button asks it to end. */
+		switch (ev) {
+		case ST_EV_CALIB_DONE:
+			st_go(m, ST_IDLE, text && text[0] ? text : "calibration ended");
+			return ST_ACT_DISABLE_DRIVER;
+		case ST_EV_ABORT:
+		case ST_EV_BUTTON:
+			return ST_ACT_STOP_MOTION | ST_ACT_CANCEL_CALIB;
+		case ST_EV_TICK:
+			return 0;
+		default:
+			return st_refuse(why, -EBUSY, "a calibration is in progress");
 		}
 
 	default:

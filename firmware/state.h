@@ -1,6 +1,8 @@
 /* state.h - the station's state machine: pure logic, no I/O, no clock.
  *
  *   boot -> homing -> idle -> armed -> scanning -> stitching -> done -> idle
+ *   idle -> (armed ->) calibrating -> idle   (CALIB_STEP; the procedure runs
+ *   off the main loop and ends with ST_EV_CALIB_DONE)
  *   any -> fault (e-stop, stall, home not found, camera, storage), latched
  *   until a deliberate reset whose cause is gone.
  *
@@ -25,6 +27,7 @@ enum st_state {
 	ST_STITCHING,
 	ST_DONE,
 	ST_FAULT,
+	ST_CALIBRATING,	/* a calibration procedure runs (its worker thread) */
 	ST_COUNT
 };
 
@@ -51,6 +54,8 @@ enum st_event {
 	ST_EV_ABORT,		/* host abort */
 	ST_EV_FAULT,		/* arg: enum st_fault */
 	ST_EV_RESET,		/* deliberate fault reset */
+	ST_EV_CALIB_REQUEST,	/* from the host; arg: the kind moves the arm (1) */
+	ST_EV_CALIB_DONE,	/* the calibration procedure ended (any outcome) */
 };
 
 /* Actions for the caller (bit mask). */
@@ -63,6 +68,8 @@ enum st_action {
 	ST_ACT_DISCARD_SCAN = 1u << 5,
 	ST_ACT_CONFIRM_WAIT = 1u << 6,	/* tell the host: waiting for the operator */
 	ST_ACT_CONFIRM_END = 1u << 7,	/* confirmation resolved (see st.confirm) */
+	ST_ACT_START_CALIB = 1u << 8,	/* start the calibration worker */
+	ST_ACT_CANCEL_CALIB = 1u << 9,	/* ask the running calibration to end */
 };
 
 /* Confirmation state; the numbers are the protocol's confirm codes. */
@@ -71,7 +78,7 @@ enum st_confirm {
 	ST_CONFIRM_DECLINED, ST_CONFIRM_TIMEOUT,
 };
 
-enum st_pending { ST_PENDING_NONE = 0, ST_PENDING_HOME, ST_PENDING_SCAN };
+enum st_pending { ST_PENDING_NONE = 0, ST_PENDING_HOME, ST_PENDING_SCAN, ST_PENDING_CALIB };
 
 typedef void (*st_transition_fn)(void *ctx, enum st_state from, enum st_state to,
 				 const char *reason);

@@ -38,6 +38,26 @@ struct estop_watch {
 	atomic_llong last_trip_ns;
 };
 
+/* The running calibration (calibrate.c). The main thread owns it except
+ * rc, json, eb, fault, fault_text: the worker's until it is joined. */
+struct calib_job {
+	uint32_t req_id;	/* CALIB_STEP to answer (0: none) */
+	size_t kind;		/* index into calibrate.c's table */
+	char *params;
+	bool running;		/* the worker thread exists (not yet joined) */
+	pthread_t thread;
+	int done_fd;		/* eventfd: the worker ended */
+	atomic_bool cancel;	/* abort, operator's button or fault */
+	char cancel_why[96];
+	pthread_mutex_t lock;	/* st->calib and the calibrated st->cfg values */
+	int64_t next_progress_ns;
+	int rc;
+	char json[1024];
+	struct errbuf eb;
+	enum st_fault fault;	/* deferred stationd_fault of the worker */
+	char fault_text[256];
+};
+
 struct station {
 	struct station_config cfg;
 	char config_path[CONFIG_PATH_MAX];
@@ -99,6 +119,7 @@ struct station {
 
 	/* Calibration (calib.h). */
 	struct calib_data calib;
+	struct calib_job cal;
 
 	/* SCAN_READ worker (station_reader.c). */
 	struct reader *reader;
@@ -168,8 +189,28 @@ void station_log_close(struct station *st);
 int estop_start(struct estop_watch *w, struct gpio *g, struct motor *m, struct errbuf *eb);
 void estop_stop(struct estop_watch *w);
 
-/* calibrate.c */
-int calibrate_step(struct station *st, const char *kind, const char *params,
-		   char *json, size_t json_len, int *done, struct errbuf *eb);
+/* calibrate.c. calibrate_request checks a CALIB_STEP and starts it (or
+ * arms the operator's confirmation); 0: the reply comes when it ends,
+ * else negative errno + eb (answer it now). calib_start (the state
+ * machine's ST_ACT_START_CALIB) runs the worker; calib_cancel asks it to
+ * end; calib_finish (main loop, cal.done_fd readable) joins it, latches
+ * its deferred fault, ends CALIBRATING and answers the request.
+ * calib_confirm_ended answers a request whose confirmation ended without
+ * a start (timeout, abort, fault). While the worker runs, calib_in_worker
+ * is true on its thread and stationd_fault defers through
+ * calib_defer_fault. */
+int calibrate_request(struct station *st, uint32_t req_id, const char *kind,
+		      const char *params, struct errbuf *eb);
+int calib_start(struct station *st);
+void calib_cancel(struct station *st, const char *why);
+void calib_finish(struct station *st);
+void calib_confirm_ended(struct station *st, enum st_state to, const char *reason);
+bool calib_in_worker(const struct station *st);
+void calib_defer_fault(struct station *st, enum st_fault f, const char *text);
+
+/* station_serve.c: answers CALIB_STEP req_id: CALIB_RESULT with json (rc
+ * 0) or the ERROR for rc with text. */
+void serve_calib_reply(struct station *st, uint32_t req_id, const char *kind, int rc,
+		       const char *text);
 
 #endif

@@ -57,10 +57,14 @@ static void serve_info(struct station *st, const struct msg *m)
 static void serve_status(struct station *st, const struct msg *m)
 {
 	struct msg r = MSG_INIT(STATUS);
-	double spd = config_steps_per_deg(&st->cfg);
-	double deg = motor_position(st->motor) / spd + home_deg_at_step0(st);
+	double spd, deg;
 	uint32_t flags = 0;
 	uint16_t permille = 0;
+
+	calib_lock(st);		/* a calibration may be storing new figures */
+	spd = config_steps_per_deg(&st->cfg);
+	deg = motor_position(st->motor) / spd + home_deg_at_step0(st);
+	calib_unlock(st);
 
 	if (st->sm.estop_closed)
 		flags |= MSG_STATUS_ESTOP_CLOSED;
@@ -245,24 +249,32 @@ static void serve_scan_read(struct station *st, const struct msg *m)
 		transfer_serve_read(st->link, m, path);	/* no worker */
 }
 
-static void serve_calib(struct station *st, const struct msg *m)
+void serve_calib_reply(struct station *st, uint32_t req_id, const char *kind, int rc,
+		       const char *text)
 {
 	struct msg r = MSG_INIT(CALIB_RESULT);
-	struct errbuf eb = { { 0 } };
-	char json[1024];
-	int done = 0;
-	int rc = calibrate_step(st, m->u.calib_step.kind, m->u.calib_step.params, json,
-				sizeof(json), &done, &eb);
+	struct msg q = { .req_id = req_id };
 
 	if (rc < 0) {
-		reply_errno(st, m, rc, eb.msg);
+		reply_errno(st, &q, rc, text);
 		return;
 	}
-	r.req_id = m->req_id;
-	r.u.calib_result.kind = m->u.calib_step.kind;
-	r.u.calib_result.done = (uint8_t)done;
-	r.u.calib_result.json = json;
+	r.req_id = req_id;
+	r.u.calib_result.kind = kind;
+	r.u.calib_result.done = 1;
+	r.u.calib_result.json = text;
 	stationd_send(st, &r);
+}
+
+/* Answered when the calibration ends (calib_finish), or now if refused. */
+static void serve_calib(struct station *st, const struct msg *m)
+{
+	struct errbuf eb = { { 0 } };
+	int rc = calibrate_request(st, m->req_id, m->u.calib_step.kind, m->u.calib_step.params,
+				   &eb);
+
+	if (rc < 0)
+		reply_errno(st, m, rc, eb.msg);
 }
 
 static void serve_config(struct station *st, const struct msg *m, bool set)
@@ -320,10 +332,12 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 			log_set_level((enum log_level)log_level_parse(st->cfg.log.level));
 		log_info("config: %s set to '%s' by the host", key, m->u.config_set.value);
 	}
+	calib_lock(st);		/* a calibration may be storing new figures */
 	if (!key[0])
 		rc = config_dump(&st->cfg, value, SERVE_CONFIG_MAX) < 0 ? -ENOSPC : 0;
 	else
 		rc = config_get(&st->cfg, key, value, SERVE_CONFIG_MAX);
+	calib_unlock(st);
 	if (rc < 0) {
 		link_reply_error(st->link, m->req_id, rc == -ENOENT ? MSG_ERR_NOT_FOUND :
 				 MSG_ERR_INTERNAL, "unknown configuration key '%s'", key);

@@ -66,6 +66,9 @@ static void on_transition(void *ctx, enum st_state from, enum st_state to, const
 		else if (to == ST_IDLE)
 			home_reply(st, MSG_ERR_ABORTED, reason);
 	}
+	/* A calibration that waited for the operator and did not start. */
+	if (from == ST_ARMED)
+		calib_confirm_ended(st, to, reason);
 }
 
 static void send_confirm(struct station *st)
@@ -87,10 +90,21 @@ static void send_confirm(struct station *st)
 int stationd_event(struct station *st, enum st_event ev, int arg, const char *text,
 		  const char **why)
 {
-	int act = st_handle(&st->sm, ev, arg, text, stationd_now_ns(), why);
+	int act;
 
+	if (ev == ST_EV_RESET && st->cal.running) {
+		/* The fault is latched until the calibration's thread is gone. */
+		if (why)
+			*why = "the interrupted calibration is still stopping; try again";
+		return -EBUSY;
+	}
+	act = st_handle(&st->sm, ev, arg, text, stationd_now_ns(), why);
 	if (act <= 0)
 		return act;
+	if (act & ST_ACT_CANCEL_CALIB)
+		calib_cancel(st, st->sm.state == ST_FAULT ? st->sm.fault_text :
+			     ev == ST_EV_BUTTON ? "the operator pressed the scan button" :
+			     "aborted by the host");
 	if (act & ST_ACT_STOP_MOTION) {
 		if (st->sm.state == ST_FAULT)
 			motor_halt(st->motor);
@@ -127,6 +141,8 @@ int stationd_event(struct station *st, enum st_event ev, int arg, const char *te
 	}
 	if (act & ST_ACT_START_STITCH)
 		scan_stitch_start(st);
+	if (act & ST_ACT_START_CALIB)
+		calib_start(st);
 	return act;
 }
 
@@ -139,6 +155,14 @@ void stationd_fault(struct station *st, enum st_fault f, const char *fmt, ...)
 	va_start(ap, fmt);
 	vsnprintf(text, sizeof(text), fmt, ap);
 	va_end(ap);
+	if (calib_in_worker(st)) {
+		/* The state machine is the main thread's: it latches this when
+		 * the worker has ended (the worker has stopped its motion). */
+		log_error("fault: %s: %s (latched when the calibration has stopped)",
+			  st_fault_name(f), text);
+		calib_defer_fault(st, f, text);
+		return;
+	}
 	if (st->sm.state == ST_FAULT) {
 		log_warn("fault (%s) while already latched: %s", st_fault_name(f), text);
 		return;
@@ -168,7 +192,7 @@ static void leds_update(struct station *st, int64_t now)
 	int ready = (s == ST_IDLE && st->sm.homed) ||
 		    (s == ST_ARMED && (now / BLINK_ARMED_NS) % 2 == 0);
 	int busy = s == ST_HOMING || s == ST_ARMED || s == ST_SCANNING || s == ST_STITCHING ||
-		   s == ST_BOOT;
+		   s == ST_BOOT || s == ST_CALIBRATING;
 
 	led_set(st, PIN_LED_READY, ready);
 	led_set(st, PIN_LED_BUSY, busy);
@@ -199,7 +223,8 @@ static void inputs_poll(struct station *st, int64_t now)
 	int64_t tag;
 	int lvl;
 
-	lvl = debounce_poll(&st->home_db, now, &tag);
+	/* The calibration's worker reads the home switch itself. */
+	lvl = st->cal.running ? -1 : debounce_poll(&st->home_db, now, &tag);
 	if (lvl == 1) {
 		if (st->home_phase == HOME_SEEK)
 			home_on_edge(st, tag);
@@ -323,7 +348,8 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 		errno = ENOMEM;
 		return NULL;
 	}
-	st->stop_fd = st->signal_fd = st->cap_fd = st->stitch_fd = -1;
+	st->stop_fd = st->signal_fd = st->cap_fd = st->stitch_fd = st->cal.done_fd = -1;
+	pthread_mutex_init(&st->cal.lock, NULL);
 	st->estop.quit_fd = st->estop.notify_fd = -1;
 	st->t_open_ns = stationd_now_ns();
 	for (int s = 0; s < PIN_COUNT; s++)
@@ -425,8 +451,10 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 	st->stop_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
 	st->cap_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
 	st->stitch_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+	st->cal.done_fd = eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
 	st->signal_fd = signalfd(-1, &sigs, SFD_CLOEXEC | SFD_NONBLOCK);
-	if (st->stop_fd < 0 || st->cap_fd < 0 || st->stitch_fd < 0 || st->signal_fd < 0) {
+	if (st->stop_fd < 0 || st->cap_fd < 0 || st->stitch_fd < 0 || st->cal.done_fd < 0 ||
+	    st->signal_fd < 0) {
 		rc = errbuf_set(eb, -errno, "eventfd/signalfd: %s", strerror(errno));
 		goto err;
 	}
@@ -457,7 +485,7 @@ void stationd_request_stop(struct station *st)
 }
 
 enum { PFD_SIGNAL, PFD_STOP, PFD_MOTOR, PFD_ESTOP, PFD_HOME, PFD_BUTTON, PFD_CAP,
-       PFD_STITCH, PFD_LINK, PFD_LOG, PFD_COUNT };
+       PFD_STITCH, PFD_LINK, PFD_LOG, PFD_CALIB, PFD_COUNT };
 
 int stationd_run(struct station *st, struct errbuf *eb)
 {
@@ -475,6 +503,7 @@ int stationd_run(struct station *st, struct errbuf *eb)
 	pfd[PFD_STITCH].fd = st->stitch_fd;
 	pfd[PFD_LINK].fd = st->link ? link_event_fd(st->link) : -1;
 	pfd[PFD_LOG].fd = st->logring ? logring_fd(st->logring) : -1;
+	pfd[PFD_CALIB].fd = st->cal.done_fd;
 	for (int i = 0; i < PFD_COUNT; i++)
 		pfd[i].events = POLLIN;
 
@@ -483,6 +512,11 @@ int stationd_run(struct station *st, struct errbuf *eb)
 	while (running) {
 		int64_t now = stationd_now_ns(), w;
 		int timeout = st->sm.state == ST_IDLE ? TICK_IDLE_MS : TICK_BUSY_MS;
+
+		/* While the calibration's worker runs, the motor's completions
+		 * and the home switch are its own (poll skips fd -1). */
+		pfd[PFD_MOTOR].fd = st->cal.running ? -1 : motor_done_fd(st->motor);
+		pfd[PFD_HOME].fd = st->cal.running ? -1 : gpio_event_fd(st->gpio, PIN_HOME);
 
 		w = debounce_wait_ns(&st->home_db, now);
 		if (w >= 0 && w / 1000000 + 1 < timeout)
@@ -508,6 +542,8 @@ int stationd_run(struct station *st, struct errbuf *eb)
 			scan_on_capture_error(st);
 		if (pfd[PFD_STITCH].revents)
 			scan_on_stitch_done(st);
+		if (pfd[PFD_CALIB].revents)
+			calib_finish(st);
 		if (pfd[PFD_LINK].revents)
 			link_input(st);
 		scan_tick(st, now);
@@ -544,6 +580,12 @@ void stationd_close(struct station *st)
 		motor_halt(st->motor);
 		motor_enable(st->motor, false);
 	}
+	if (st->cal.running) {
+		calib_cancel(st, "the daemon is stopping");
+		pthread_join(st->cal.thread, NULL);
+		st->cal.running = false;
+	}
+	free(st->cal.params);
 	scan_join_threads(st);
 	estop_stop(&st->estop);
 	reader_stop(st);	/* its replies go through the link */
@@ -569,6 +611,9 @@ void stationd_close(struct station *st)
 		close(st->cap_fd);
 	if (st->stitch_fd >= 0)
 		close(st->stitch_fd);
+	if (st->cal.done_fd >= 0)
+		close(st->cal.done_fd);
+	pthread_mutex_destroy(&st->cal.lock);
 	if (opened)
 		log_info("scanstationd stopped: driver disabled, devices and files closed");
 	noise_keypair_wipe(&st->identity);

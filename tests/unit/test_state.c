@@ -1,5 +1,6 @@
 /* test_state.c - the station state machine: the scan path, operator
- * confirmation and its timeout, fault latching and reset, refusals. */
+ * confirmation and its timeout, fault latching and reset, refusals, and
+ * calibration (CALIBRATING until the procedure has ended). */
 #include <errno.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -198,6 +199,72 @@ static void test_boot_with_estop_open_and_refusals(void **state)
 	       "homing needs the button; button with open chain refused\n", "not homed");
 }
 
+static void test_calibration(void **state)
+{
+	struct st_machine m;
+	struct trace t;
+	const char *why = NULL;
+	int act;
+
+	(void)state;
+	/* Camera kind: straight to CALIBRATING, proto state 8, other
+	 * requests refused as busy, the end back to idle. */
+	boot_homed(&m, &t, false);
+	act = st_handle(&m, ST_EV_CALIB_REQUEST, 0, NULL, 0, NULL);
+	assert_int_equal(act, ST_ACT_START_CALIB);
+	assert_int_equal(m.state, ST_CALIBRATING);
+	assert_int_equal(st_proto_state(&m), 8);
+	assert_string_equal(st_state_name(m.state), "calibrating");
+	assert_int_equal(st_handle(&m, ST_EV_SCAN_REQUEST, 0, NULL, 0, &why), -EBUSY);
+	assert_int_equal(st_handle(&m, ST_EV_HOME_REQUEST, 0, NULL, 0, NULL), -EBUSY);
+	assert_int_equal(st_handle(&m, ST_EV_CALIB_REQUEST, 0, NULL, 0, NULL), -EBUSY);
+	/* Abort asks the procedure to end; the state stays until it has. */
+	act = st_handle(&m, ST_EV_ABORT, 0, NULL, 0, NULL);
+	assert_int_equal(act, ST_ACT_STOP_MOTION | ST_ACT_CANCEL_CALIB);
+	assert_int_equal(m.state, ST_CALIBRATING);
+	assert_int_equal(st_handle(&m, ST_EV_CALIB_DONE, 0, "calibration exposure aborted", 0,
+				   NULL), ST_ACT_DISABLE_DRIVER);
+	assert_int_equal(m.state, ST_IDLE);
+	assert_true(m.homed);
+
+	/* A kind that moves the arm waits for the operator, then calibrates. */
+	act = st_handle(&m, ST_EV_CALIB_REQUEST, 1, NULL, 0, NULL);
+	assert_int_equal(act, ST_ACT_CONFIRM_WAIT);
+	assert_int_equal(m.state, ST_ARMED);
+	act = st_handle(&m, ST_EV_BUTTON, 0, NULL, 1 * MS, NULL);
+	assert_int_equal(act, ST_ACT_CONFIRM_END | ST_ACT_START_CALIB);
+	assert_int_equal(m.state, ST_CALIBRATING);
+	assert_int_equal(m.confirm, ST_CONFIRM_CONFIRMED);
+	/* The button during calibration stops it as it stops a scan. */
+	assert_int_equal(st_handle(&m, ST_EV_BUTTON, 0, NULL, 2 * MS, NULL),
+			 ST_ACT_STOP_MOTION | ST_ACT_CANCEL_CALIB);
+	/* An e-stop latches at once and cancels the procedure. */
+	act = st_handle(&m, ST_EV_FAULT, ST_FAULT_ESTOP, "chain opened", 3 * MS, NULL);
+	assert_true(act & ST_ACT_STOP_MOTION);
+	assert_true(act & ST_ACT_DISABLE_DRIVER);
+	assert_true(act & ST_ACT_CANCEL_CALIB);
+	assert_int_equal(m.state, ST_FAULT);
+	assert_false(m.homed);
+	/* Its late end changes nothing. */
+	assert_int_equal(st_handle(&m, ST_EV_CALIB_DONE, 0, NULL, 4 * MS, NULL), 0);
+	assert_int_equal(m.state, ST_FAULT);
+
+	/* Not homed: a moving kind is refused, a camera kind is not. */
+	assert_int_equal(st_handle(&m, ST_EV_RESET, 0, NULL, 5 * MS, NULL), ST_ACT_DISABLE_DRIVER);
+	assert_int_equal(st_handle(&m, ST_EV_CALIB_REQUEST, 1, NULL, 5 * MS, &why), -ENOTCONN);
+	assert_int_equal(st_handle(&m, ST_EV_CALIB_REQUEST, 0, NULL, 5 * MS, NULL),
+			 ST_ACT_START_CALIB);
+
+	/* Remote start allowed: a moving kind starts without the button. */
+	boot_homed(&m, &t, true);
+	assert_int_equal(st_handle(&m, ST_EV_CALIB_REQUEST, 1, NULL, 0, NULL), ST_ACT_START_CALIB);
+	assert_int_equal(m.state, ST_CALIBRATING);
+	printf("checked: calibration: camera kind idle->calibrating (proto 8), scan/home/calib "
+	       "refused busy, abort keeps calibrating until done, moving kind armed->button->"
+	       "calibrating, button and e-stop cancel (fault latched, homed lost), late done "
+	       "ignored, unhomed moving kind refused, remote start skips the button\n");
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -208,6 +275,7 @@ int main(void)
 		cmocka_unit_test(test_fault_latches_until_reset),
 		cmocka_unit_test(test_camera_fault_keeps_home),
 		cmocka_unit_test(test_boot_with_estop_open_and_refusals),
+		cmocka_unit_test(test_calibration),
 	};
 	return cmocka_run_group_tests_name("state", tests, NULL, NULL);
 }
