@@ -33,6 +33,9 @@
 #define MSG_HDR_BYTES 5
 /* Bound on SCAN_LIST max. */
 #define MSG_LIST_MAX  64
+/* CONFIG_GET key asking which keys apply only at the station's restart
+ * (PROTOCOL.md, CONFIG keys); a station without it answers NOT_FOUND. */
+#define MSG_CONFIG_KEY_RESTART "@restart"
 
 enum msg_class { MSG_CLASS_CTL, MSG_CLASS_REQ, MSG_CLASS_REP, MSG_CLASS_EVT };
 

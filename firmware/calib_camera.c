@@ -153,7 +153,7 @@ int calib_exposure(struct station *st, const char *params, char *json, size_t le
 			 level, target, level - target, st->calib.cfg_exposure_us,
 			 st->calib.exposure_us, ok ? "true" : "false", st->calib.version,
 			 ok ? "level within tolerance: exposure kept" :
-			 "new exposure takes effect when the daemon restarts");
+			 "new exposure in force");
 	return rc;
 }
 

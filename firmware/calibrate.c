@@ -207,6 +207,13 @@ void calib_finish(struct station *st)
 	if (st->sm.state == ST_FAULT && j->rc == -ECANCELED)
 		j->rc = errbuf_set(&j->eb, -EPERM, "calibration %s: stopped by a fault: %s", kind,
 				   st->sm.fault_text);
+	/* A new exposure is in force at once, as the configuration key's is. */
+	if (j->rc == 0 && strcmp(kind, "exposure") == 0 &&
+	    st->cfg.camera.exposure_us != (int)st->cam_info.exposure_us &&
+	    station_config_live(st, "camera.exposure_us", &j->eb) < 0) {
+		log_error("calibration exposure: stored, not in force: %s", j->eb.msg);
+		j->rc = -EIO;
+	}
 	if (j->rc < 0)
 		log_warn("calibration %s: %s", kind, j->eb.msg);
 	else

@@ -56,6 +56,10 @@ struct capture;
 struct capture *capture_open(const struct capture_params *p, struct errbuf *eb);
 void capture_close(struct capture *c);	/* stops streaming; NULL accepted */
 void capture_get_info(const struct capture *c, struct capture_info *info);
+/* Sets the exposure (us; the device rounds, see capture_info) on the open
+ * device, streaming or not; 0 with exposure_set 0 if it has no such
+ * control; -errno + eb if the device refuses. */
+int capture_set_exposure_us(struct capture *c, uint32_t exposure_us, struct errbuf *eb);
 
 /* Queues every buffer and starts streaming. */
 int capture_start(struct capture *c, struct errbuf *eb);

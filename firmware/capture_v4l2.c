@@ -279,6 +279,18 @@ void capture_close(struct capture *c)
 	free(c);
 }
 
+int capture_set_exposure_us(struct capture *c, uint32_t exposure_us, struct errbuf *eb)
+{
+	uint32_t was = c->p.exposure_us;
+	int rc;
+
+	c->p.exposure_us = exposure_us;
+	rc = capture_set_exposure(c, eb);
+	if (rc < 0)
+		c->p.exposure_us = was;
+	return rc;
+}
+
 void capture_get_info(const struct capture *c, struct capture_info *info)
 {
 	*info = c->info;

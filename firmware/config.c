@@ -19,20 +19,27 @@ struct config_key {
 	const char *defval;
 	const char *const *choices;	/* CT_STR: allowed values, or NULL */
 	const char *station_only;	/* why the host may not set it, or NULL */
+	bool live;		/* the running station uses a new value at once */
 };
 
 #define OFF(field) offsetof(struct station_config, field)
 #define SZ(field) sizeof(((struct station_config *)0)->field)
-#define KINT(s, n, f, lo, hi, d) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, NULL }
-#define KDBL(s, n, f, lo, hi, d) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL, NULL }
-#define KSTR(s, n, f, d, ch) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, ch, NULL }
-#define KBOOL(s, n, f, d) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL, NULL }
+#define KINT(s, n, f, lo, hi, d) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, NULL, false }
+#define KDBL(s, n, f, lo, hi, d) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL, NULL, false }
+#define KSTR(s, n, f, d, ch) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, ch, NULL, false }
+#define KBOOL(s, n, f, d) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL, NULL, false }
 /* Station-only keys (PROTOCOL.md, CONFIG_SET): the host may read them but
  * only station.conf at the station sets them. why completes "it ...". */
-#define KINT_SO(s, n, f, lo, hi, d, why) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, why }
-#define KDBL_SO(s, n, f, lo, hi, d, why) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL, why }
-#define KSTR_SO(s, n, f, d, why) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, NULL, why }
-#define KBOOL_SO(s, n, f, d, why) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL, why }
+#define KINT_SO(s, n, f, lo, hi, d, why) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, why, false }
+#define KDBL_SO(s, n, f, lo, hi, d, why) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL, why, false }
+#define KSTR_SO(s, n, f, d, why) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, NULL, why, false }
+#define KBOOL_SO(s, n, f, d, why) { s, n, CT_BOOL, OFF(f), 0, 0, 1, d, NULL, why, false }
+/* Live keys: a value the host sets is in force at once (read where it is
+ * used, or applied by the daemon: stationd's station_config_live); every
+ * other key is read when the daemon starts and applies at its restart. */
+#define KINT_L(s, n, f, lo, hi, d) { s, n, CT_INT, OFF(f), 0, lo, hi, d, NULL, NULL, true }
+#define KDBL_L(s, n, f, lo, hi, d) { s, n, CT_DBL, OFF(f), 0, lo, hi, d, NULL, NULL, true }
+#define KSTR_L(s, n, f, d, ch) { s, n, CT_STR, OFF(f), SZ(f), 0, 0, d, ch, NULL, true }
 
 #define WHY_SAFETY "governs the arm's safety around the subject"
 #define WHY_MOTION "bounds how fast the arm moves around the subject's head"
@@ -50,10 +57,10 @@ static const struct config_key config_keys[] = {
 	KDBL_SO("motor", "max_speed_dps", motor.max_speed_dps, 0.1, 720, "30.0", WHY_MOTION),
 	KDBL_SO("motor", "accel_dps2", motor.accel_dps2, 0.1, 10000, "60.0", WHY_MOTION),
 	KDBL_SO("motor", "home_speed_dps", motor.home_speed_dps, 0.1, 720, "10.0", WHY_MOTION),
-	KDBL("motor", "home_offset_deg", motor.home_offset_deg, -360, 360, "0.0"),
+	KDBL_L("motor", "home_offset_deg", motor.home_offset_deg, -360, 360, "0.0"),
 	KDBL_SO("motor", "stall_tolerance_deg", motor.stall_tolerance_deg, 0.01, 45, "2.0",
 		WHY_SAFETY),
-	KINT("motor", "debounce_ms", motor.debounce_ms, 0, 100, "2"),
+	KINT_L("motor", "debounce_ms", motor.debounce_ms, 0, 100, "2"),
 	KBOOL("motor", "home_on_boot", motor.home_on_boot, "yes"),
 	KSTR_SO("camera", "device", camera.device, "/dev/video0", WHY_DEVICE),
 	KSTR("camera", "pixel_format", camera.pixel_format, "RGB3", pixfmt_choices),
@@ -61,21 +68,21 @@ static const struct config_key config_keys[] = {
 	KINT("camera", "height", camera.height, 1, 8192, "480"),
 	KINT("camera", "slit_x", camera.slit_x, 0, 8191, "319"),
 	KINT("camera", "slit_width", camera.slit_width, 1, 64, "2"),
-	KINT("camera", "exposure_us", camera.exposure_us, 1, 10000000, "2000"),
+	KINT_L("camera", "exposure_us", camera.exposure_us, 1, 10000000, "2000"),
 	KINT("camera", "buffers", camera.buffers, 4, 32, "4"),
-	KDBL("camera", "focal_mm", camera.focal_mm, 0.1, 1000, "4.0"),
-	KDBL("camera", "pixel_pitch_um", camera.pixel_pitch_um, 0.1, 100, "3.0"),
-	KDBL("camera", "height_mm", camera.height_mm, 0, 5000, "1200.0"),
-	KDBL("camera", "radius_mm", camera.radius_mm, 1, 5000, "500.0"),
-	KINT("scan", "columns_per_rev", scan.columns_per_rev, 16, 65536, "2048"),
-	KINT("scan", "default_range_deg", scan.default_range_deg, 180, 360, "360"),
+	KDBL_L("camera", "focal_mm", camera.focal_mm, 0.1, 1000, "4.0"),
+	KDBL_L("camera", "pixel_pitch_um", camera.pixel_pitch_um, 0.1, 100, "3.0"),
+	KDBL_L("camera", "height_mm", camera.height_mm, 0, 5000, "1200.0"),
+	KDBL_L("camera", "radius_mm", camera.radius_mm, 1, 5000, "500.0"),
+	KINT_L("scan", "columns_per_rev", scan.columns_per_rev, 16, 65536, "2048"),
+	KINT_L("scan", "default_range_deg", scan.default_range_deg, 180, 360, "360"),
 	KSTR_SO("storage", "dir", storage.dir, "/var/lib/scanstation/scans", WHY_DEVICE),
 	KINT("storage", "limit_mb", storage.limit_mb, 1, 10000000, "4096"),
 	KSTR_SO("link", "device", link.device, "/dev/ttyGS0", WHY_DEVICE),
 	KINT("link", "baud", link.baud, 1200, 4000000, "921600"),
 	KBOOL_SO("safety", "allow_remote_start", safety.allow_remote_start, "no", WHY_SAFETY),
 	KINT_SO("safety", "confirm_timeout_s", safety.confirm_timeout_s, 1, 3600, "30", WHY_SAFETY),
-	KSTR("log", "level", log.level, "info", level_choices),
+	KSTR_L("log", "level", log.level, "info", level_choices),
 };
 
 #define NKEYS (sizeof(config_keys) / sizeof(config_keys[0]))
@@ -366,6 +373,57 @@ int config_station_only_list(char *buf, size_t len)
 			continue;
 		n = snprintf(buf + used, len - used, "%s%s.%s", used ? " " : "",
 			     config_keys[i].section, config_keys[i].name);
+		if (n < 0 || (size_t)n >= len - used)
+			return -ENOSPC;
+		used += (size_t)n;
+	}
+	return (int)used;
+}
+
+bool config_live(const char *key)
+{
+	const struct config_key *k = config_find_dotted(key);
+
+	return k && k->live;
+}
+
+static size_t config_field_size(const struct config_key *k)
+{
+	switch (k->type) {
+	case CT_INT: return sizeof(int);
+	case CT_DBL: return sizeof(double);
+	case CT_BOOL: return sizeof(bool);
+	case CT_STR: return k->size;
+	}
+	return 0;
+}
+
+void config_view(struct station_config *view, const struct station_config *running,
+		 const struct station_config *next)
+{
+	*view = *running;
+	for (size_t i = 0; i < NKEYS; i++)
+		if (!config_keys[i].live)
+			memcpy((char *)view + config_keys[i].off,
+			       (const char *)next + config_keys[i].off,
+			       config_field_size(&config_keys[i]));
+}
+
+int config_restart_dump(const struct station_config *running, char *buf, size_t len)
+{
+	size_t used = 0;
+	char val[CONFIG_PATH_MAX];
+
+	if (len)
+		buf[0] = 0;
+	for (size_t i = 0; i < NKEYS; i++) {
+		int n;
+
+		if (config_keys[i].live || config_keys[i].station_only)
+			continue;
+		config_format(running, &config_keys[i], val, sizeof(val));
+		n = snprintf(buf + used, len - used, "%s.%s=%s\n", config_keys[i].section,
+			     config_keys[i].name, val);
 		if (n < 0 || (size_t)n >= len - used)
 			return -ENOSPC;
 		used += (size_t)n;

@@ -4,7 +4,9 @@
  * One table in config.c defines every key (section, name, type, bounds,
  * default): the INI loader, CONFIG_GET/CONFIG_SET from the host and the
  * `--help` text all read it, so a key exists in exactly one place.
- * Not thread-safe: the daemon's main thread owns the configuration.
+ * Each key is live (a new value is in force at once) or applies at the
+ * daemon's restart (config_live). Not thread-safe: the daemon's main
+ * thread owns the configuration.
  */
 #ifndef FIRMWARE_CONFIG_H
 #define FIRMWARE_CONFIG_H
@@ -95,6 +97,22 @@ bool config_station_only(const char *key);
 /* The station-only keys as "section.key" separated by single spaces, in
  * table order; returns the length or -ENOSPC. */
 int config_station_only_list(char *buf, size_t len);
+
+/* Does the running station use a new value of key at once (live), or
+ * only once the daemon restarts? Station-only keys are never live (only
+ * station.conf sets them, read at start). false for an unknown key. */
+bool config_live(const char *key);
+
+/* What `config get` shows: the running value of each live key, the
+ * configured value (station.conf plus the host's changes) of every other
+ * key, i.e. the value that applies at the next start. */
+void config_view(struct station_config *view, const struct station_config *running,
+		 const struct station_config *next);
+
+/* "section.key=value\n" with the running value of every key that is
+ * neither live nor station-only (a host's change applies at restart);
+ * returns the length or -ENOSPC. */
+int config_restart_dump(const struct station_config *running, char *buf, size_t len);
 
 /* Checks a device or path key's value on this machine before the daemon
  * uses it: board.pinmap a readable regular file; camera.device a V4L2

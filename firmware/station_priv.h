@@ -59,7 +59,9 @@ struct calib_job {
 };
 
 struct station {
-	struct station_config cfg;
+	struct station_config cfg;	/* in force (calibration applied) */
+	struct station_config cfg_next;	/* station.conf + the host's changes:
+					 * what applies at the next start */
 	char config_path[CONFIG_PATH_MAX];
 	struct pinmap pm;
 	struct gpio *gpio;
@@ -207,6 +209,11 @@ void calib_finish(struct station *st);
 void calib_confirm_ended(struct station *st, enum st_state to, const char *reason);
 bool calib_in_worker(const struct station *st);
 void calib_defer_fault(struct station *st, enum st_fault f, const char *text);
+
+/* station_serve.c: puts a live key's new value (already in st->cfg) into
+ * force where the running station does not read it at each use (camera
+ * exposure, debounce, log level). 0 or negative errno + eb. */
+int station_config_live(struct station *st, const char *key, struct errbuf *eb);
 
 /* station_serve.c: answers CALIB_STEP req_id: CALIB_RESULT with json (rc
  * 0) or the ERROR for rc with text. */

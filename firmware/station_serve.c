@@ -277,6 +277,47 @@ static void serve_calib(struct station *st, const struct msg *m)
 		reply_errno(st, m, rc, eb.msg);
 }
 
+int station_config_live(struct station *st, const char *key, struct errbuf *eb)
+{
+	int rc;
+
+	if (strcmp(key, "log.level") == 0 && log_level_parse(st->cfg.log.level) >= 0) {
+		log_set_level((enum log_level)log_level_parse(st->cfg.log.level));
+	} else if (strcmp(key, "motor.debounce_ms") == 0) {
+		/* as stationd_open sets them; the next edge uses the new hold */
+		st->home_db.hold_ns = (int64_t)st->cfg.motor.debounce_ms * 1000000;
+		st->button_db.hold_ns = (int64_t)st->cfg.motor.debounce_ms * 1000000 + 10000000;
+	} else if (strcmp(key, "camera.exposure_us") == 0) {
+		rc = capture_set_exposure_us(st->cam, (uint32_t)st->cfg.camera.exposure_us, eb);
+		if (rc < 0)
+			return rc;
+		capture_get_info(st->cam, &st->cam_info);
+		log_info("camera: exposure %s %u us", st->cam_info.exposure_set ? "now" :
+			 "not adjustable; configured", st->cam_info.exposure_set ?
+			 st->cam_info.exposure_us : (unsigned)st->cfg.camera.exposure_us);
+	}
+	/* The other live keys are read where they are used (scan start,
+	 * scan metadata, arm angle). */
+	return 0;
+}
+
+/* CONFIG_GET of MSG_CONFIG_KEY_RESTART: the keys a host's change of which
+ * applies at restart, with their running values. */
+static void serve_config_restart(struct station *st, const struct msg *m, char *value)
+{
+	struct msg r = MSG_INIT(CONFIG_VALUE);
+
+	if (config_restart_dump(&st->cfg, value, SERVE_CONFIG_MAX) < 0) {
+		link_reply_error(st->link, m->req_id, MSG_ERR_INTERNAL, "restart keys: too long");
+		return;
+	}
+	r.req_id = m->req_id;
+	r.u.config_value.key = MSG_CONFIG_KEY_RESTART;
+	r.u.config_value.value = value;
+	r.u.config_value.station_only = "";
+	stationd_send(st, &r);
+}
+
 static void serve_config(struct station *st, const struct msg *m, bool set)
 {
 	struct msg r = MSG_INIT(CONFIG_VALUE);
@@ -284,11 +325,16 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 	char *value = malloc(SERVE_CONFIG_MAX);
 	const char *key = set ? m->u.config_set.key : m->u.config_get.key;
 	char only[1024] = "";
+	struct station_config view;
 	int rc;
 
 	if (!value) {
 		link_reply_error(st->link, m->req_id, MSG_ERR_INTERNAL, "out of memory");
 		return;
+	}
+	if (!set && strcmp(key, MSG_CONFIG_KEY_RESTART) == 0) {
+		serve_config_restart(st, m, value);
+		goto out;
 	}
 	if (set) {
 		if (st->sm.state != ST_IDLE && st->sm.state != ST_FAULT) {
@@ -297,9 +343,10 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 					 st_state_name(st->sm.state));
 			goto out;
 		}
-		struct station_config tmp = st->cfg;
+		struct station_config next = st->cfg_next, run = st->cfg;
+		bool live = config_live(key);
 
-		rc = config_set_remote(&tmp, key, m->u.config_set.value, &eb);
+		rc = config_set_remote(&next, key, m->u.config_set.value, &eb);
 		if (rc == -EACCES) {
 			/* Refused outright, not on the operator's button: the
 			 * button says someone is there, not that they saw the
@@ -311,6 +358,9 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 					 st->config_path);
 			goto out;
 		}
+		/* A live value must also fit the configuration in force. */
+		if (rc == 0 && live)
+			rc = config_set(&run, key, m->u.config_set.value, &eb);
 		if (rc < 0) {
 			link_reply_error(st->link, m->req_id,
 					 rc == -ENOENT ? MSG_ERR_NOT_FOUND : MSG_ERR_BAD_REQUEST,
@@ -318,26 +368,40 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 			goto out;
 		}
 		/* Persist first: a value that cannot be saved is not applied. */
-		config_get(&tmp, key, value, SERVE_CONFIG_MAX);
+		config_get(&next, key, value, SERVE_CONFIG_MAX);
 		rc = config_save_key(st->config_path, key, value, &eb);
 		if (rc < 0) {
 			link_reply_error(st->link, m->req_id, rc == -EINVAL ? MSG_ERR_BAD_REQUEST :
 					 MSG_ERR_IO, "%s", eb.msg);
 			goto out;
 		}
-		st->cfg = tmp;
-		/* Live key: the log level. The others apply at the next
-		 * start (the station-only keys never come this way). */
-		if (log_level_parse(st->cfg.log.level) >= 0)
-			log_set_level((enum log_level)log_level_parse(st->cfg.log.level));
-		log_info("config: %s set to '%s' by the host", key, m->u.config_set.value);
+		st->cfg_next = next;
+		if (live) {
+			calib_lock(st);
+			st->cfg = run;
+			calib_unlock(st);
+			rc = station_config_live(st, key, &eb);
+			if (rc < 0) {
+				log_error("config: %s = '%s' saved, not in force: %s", key,
+					  m->u.config_set.value, eb.msg);
+				link_reply_error(st->link, m->req_id, MSG_ERR_IO, "%s = '%s' is saved "
+						 "but not in force: %s", key, m->u.config_set.value,
+						 eb.msg);
+				goto out;
+			}
+		}
+		/* Station-only keys never come this way: the others are live
+		 * or in force from the next start. */
+		log_info("config: %s set to '%s' by the host%s", key, m->u.config_set.value,
+			 live ? "" : " (applies at restart)");
 	}
 	calib_lock(st);		/* a calibration may be storing new figures */
-	if (!key[0])
-		rc = config_dump(&st->cfg, value, SERVE_CONFIG_MAX) < 0 ? -ENOSPC : 0;
-	else
-		rc = config_get(&st->cfg, key, value, SERVE_CONFIG_MAX);
+	config_view(&view, &st->cfg, &st->cfg_next);
 	calib_unlock(st);
+	if (!key[0])
+		rc = config_dump(&view, value, SERVE_CONFIG_MAX) < 0 ? -ENOSPC : 0;
+	else
+		rc = config_get(&view, key, value, SERVE_CONFIG_MAX);
 	if (rc < 0) {
 		link_reply_error(st->link, m->req_id, rc == -ENOENT ? MSG_ERR_NOT_FOUND :
 				 MSG_ERR_INTERNAL, "unknown configuration key '%s'", key);

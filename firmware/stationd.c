@@ -375,6 +375,7 @@ struct station *stationd_open(const struct stationd_opts *o, struct errbuf *eb)
 		goto err;
 	if (o->log_level && (rc = config_set(&st->cfg, "log.level", o->log_level, eb)) < 0)
 		goto err;
+	st->cfg_next = st->cfg;	/* before the calibration changes st->cfg */
 	lvl = log_level_parse(st->cfg.log.level);
 	log_set_level(lvl < 0 ? LOG_LVL_INFO : (enum log_level)lvl);
 	log_info("scanstationd %s starting (config %s%s)", FIRMWARE_VERSION, st->config_path,

@@ -552,6 +552,7 @@ static int cmd_logs(int argc, char **argv, struct dev_opts *o, int seconds)
 /* ---- config ----------------------------------------------------------- */
 
 #define CONFIG_STATION_ONLY_MARK "  # station-only"
+#define CONFIG_RESTART_MARK "  # applies at restart"
 
 /* Is the key of len characters in the space-separated list? */
 static bool config_in_list(const char *key, size_t len, const char *list)
@@ -567,22 +568,52 @@ static bool config_in_list(const char *key, size_t len, const char *list)
 	return false;
 }
 
-/* "key=value", marked when only the station's own station.conf sets it. */
-static void config_print_line(const char *key, size_t klen, const char *value, size_t vlen,
-			      const char *station_only)
+/* The running value of key in the station's "key=value\n" list of keys
+ * that apply at restart (MSG_CONFIG_KEY_RESTART): its line's value and
+ * length, or NULL if key applies at once (or the station does not say). */
+static const char *config_restart_value(const char *key, size_t klen, const char *restart,
+					size_t *vlen)
 {
-	printf("%.*s=%.*s%s\n", (int)klen, key, (int)vlen, value,
-	       config_in_list(key, klen, station_only) ? CONFIG_STATION_ONLY_MARK : "");
+	for (const char *l = restart; l && *l;) {
+		size_t n = strcspn(l, "\n");
+
+		if (n > klen && l[klen] == '=' && strncmp(l, key, klen) == 0) {
+			*vlen = n - klen - 1;
+			return l + klen + 1;
+		}
+		l += n;
+		l += *l == '\n';
+	}
+	return NULL;
+}
+
+/* "key=value", marked when only the station's own station.conf sets it,
+ * or when the station applies the value at its restart (with the value in
+ * force until then if it differs). */
+static void config_print_line(const char *key, size_t klen, const char *value, size_t vlen,
+			      const char *station_only, const char *restart)
+{
+	size_t rlen = 0;
+	const char *run = config_restart_value(key, klen, restart, &rlen);
+
+	printf("%.*s=%.*s", (int)klen, key, (int)vlen, value);
+	if (config_in_list(key, klen, station_only))
+		printf("%s", CONFIG_STATION_ONLY_MARK);
+	else if (run && (rlen != vlen || strncmp(run, value, vlen) != 0))
+		printf("%s (running: %.*s)", CONFIG_RESTART_MARK, (int)rlen, run);
+	else if (run)
+		printf("%s", CONFIG_RESTART_MARK);
+	printf("\n");
 }
 
 /* The "key=value\n" lines of a whole dump, each marked as above. */
-static void config_print_dump(const char *dump, const char *station_only)
+static void config_print_dump(const char *dump, const char *station_only, const char *restart)
 {
 	for (const char *l = dump; *l;) {
 		size_t n = strcspn(l, "\n"), k = strcspn(l, "=");
 
 		if (k < n)
-			config_print_line(l, k, l + k + 1, n - k - 1, station_only);
+			config_print_line(l, k, l + k + 1, n - k - 1, station_only, restart);
 		l += n;
 		l += *l == '\n';
 	}
@@ -590,7 +621,7 @@ static void config_print_dump(const char *dump, const char *station_only)
 
 static int cmd_config(int argc, char **argv, struct dev_opts *o)
 {
-	struct msg req, *rep;
+	struct msg req, *rep, *restart = NULL;
 	struct errbuf eb = { "" };
 	struct link *l;
 	int ec = 0, rc;
@@ -611,16 +642,28 @@ static int cmd_config(int argc, char **argv, struct dev_opts *o)
 	if (!l)
 		return ec;
 	rc = link_call(l, &req, MSG_CONFIG_VALUE, &rep, DEFAULT_CALL_MS, &eb);
+	if (rc == 0) {
+		/* Which keys apply only at restart; a station from before this
+		 * query answers NOT_FOUND and its values go unmarked. */
+		struct msg q = MSG_INIT(CONFIG_GET);
+		struct errbuf eb2 = { "" };
+
+		q.u.config_get.key = MSG_CONFIG_KEY_RESTART;
+		if (link_call(l, &q, MSG_CONFIG_VALUE, &restart, DEFAULT_CALL_MS, &eb2) < 0)
+			restart = NULL;
+	}
 	link_close(l);
 	if (rc < 0)
 		return call_failed(argv[0], rc, &eb);
+	const char *rl = restart ? restart->u.config_value.value : NULL;
 	if (rep->u.config_value.key[0])
 		config_print_line(rep->u.config_value.key, strlen(rep->u.config_value.key),
 				  rep->u.config_value.value, strlen(rep->u.config_value.value),
-				  rep->u.config_value.station_only);
+				  rep->u.config_value.station_only, rl);
 	else
-		config_print_dump(rep->u.config_value.value, rep->u.config_value.station_only);
+		config_print_dump(rep->u.config_value.value, rep->u.config_value.station_only, rl);
 	msg_free(rep);
+	msg_free(restart);
 	return 0;
 }
 
@@ -1410,10 +1453,16 @@ void cli_device_usage(FILE *f)
 		"                             come (until Ctrl-C, or for N seconds)\n"
 		"  config get [SECTION.KEY]   show one or every configuration value; keys only\n"
 		"                             the station's station.conf sets end in\n"
-		"                             '  # station-only' (safety.*, devices, paths)\n"
+		"                             '  # station-only' (safety.*, devices, paths);\n"
+		"                             those the station takes on only when it restarts\n"
+		"                             end in '  # applies at restart'\n"
 		"  config set SECTION.KEY VALUE   change a value (the station checks it; a\n"
 		"                             negative VALUE is a value, e.g. -3.5); refused\n"
-		"                             (exit 5) for a station-only key\n"
+		"                             (exit 5) for a station-only key; a value the\n"
+		"                             running station cannot take on (camera size,\n"
+		"                             steps, link) is saved and marked '  # applies at\n"
+		"                             restart (running: OLD)'; the others are in force\n"
+		"                             at once\n"
 		"  scans [list]               stored scans, newest first\n"
 		"  scans delete ID            delete a stored scan\n"
 		"  scan [--range 360|180] [--columns N] [--no-wait]\n"
