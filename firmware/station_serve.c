@@ -337,10 +337,11 @@ static void serve_config(struct station *st, const struct msg *m, bool set)
 		goto out;
 	}
 	if (set) {
-		if (st->sm.state != ST_IDLE && st->sm.state != ST_FAULT) {
+		if ((st->sm.state != ST_IDLE && st->sm.state != ST_FAULT) || st->cal.running) {
 			link_reply_error(st->link, m->req_id, MSG_ERR_BUSY,
-					 "configuration changes only while idle (now %s)",
-					 st_state_name(st->sm.state));
+					 "configuration changes only while idle (now %s%s)",
+					 st_state_name(st->sm.state), st->cal.running ?
+					 ", a calibration stopping" : "");
 			goto out;
 		}
 		struct station_config next = st->cfg_next, run = st->cfg;

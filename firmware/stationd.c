@@ -519,7 +519,7 @@ int stationd_run(struct station *st, struct errbuf *eb)
 		pfd[PFD_MOTOR].fd = st->cal.running ? -1 : motor_done_fd(st->motor);
 		pfd[PFD_HOME].fd = st->cal.running ? -1 : gpio_event_fd(st->gpio, PIN_HOME);
 
-		w = debounce_wait_ns(&st->home_db, now);
+		w = st->cal.running ? -1 : debounce_wait_ns(&st->home_db, now);
 		if (w >= 0 && w / 1000000 + 1 < timeout)
 			timeout = (int)(w / 1000000) + 1;
 		w = debounce_wait_ns(&st->button_db, now);

@@ -5,8 +5,10 @@
  * ENABLE line and the step pulses it still received, from the emulator's
  * records) and the request ends with a FAULT error; after a reset and
  * homing, SCAN_ABORT ends a running calibration with ABORTED and the driver
- * off. The emulator's physics is the truth: the arm turns (STATUS angle),
- * the driver line goes low. */
+ * off. Without remote start, a calibration that moves the arm waits for the
+ * operator (WAIT_CONFIRM, STATUS answered), an abort then ends it at once,
+ * and the scan button starts it (CALIBRATING). The emulator's physics is
+ * the truth: the arm turns (STATUS angle), the driver line goes low. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -133,6 +135,8 @@ static struct link *connect_station(const char *port)
 	return l;
 }
 
+static void sanitizer_check(struct emu_run *run);
+
 /* Stopped by the teardown too, so that a failed check leaves no emulator. */
 static struct emu_run r;
 static char port[320];
@@ -147,6 +151,8 @@ static int teardown(void **state)
 	if (r.dir[0])
 		emu_run_free(&r);
 	unlink(port);
+	memset(&r, 0, sizeof(r));
+	r.pid = -1;
 	return 0;
 }
 
@@ -296,12 +302,103 @@ static void test_calibration_off_the_main_loop(void **state)
 	       "(<= 2: the motion halted with the e-stop)\n", est, pulses_disabled);
 	assert_int_equal(est, 0);
 	assert_true(pulses_disabled <= 2);
+	sanitizer_check(&r);
+}
+
+/* A sanitizer build's reports land in the daemon's log. */
+static void sanitizer_check(struct emu_run *run)
+{
+	char *log = emu_read_text(run->log);
+	bool bad = log && (strstr(log, "Sanitizer") || strstr(log, "runtime error:"));
+
+	printf("checked: sanitizer reports in the daemon log: %s (none)\n", bad ? "yes" : "none");
+	if (bad)
+		fprintf(stderr, "%s\n", log);
+	free(log);
+	assert_false(bad);
+}
+
+static void test_calibration_waits_for_the_operator(void **state)
+{
+	const char *args[] = { "--target", "front", "--max-speed", "360", "--home-speed", "90",
+			       "--accel", "2000", "--supersample", "1", "--time-samples", "1",
+			       "--set", "safety.allow_remote_start=0",
+			       "--set", "safety.confirm_timeout_s=20", "--pty-link", port, NULL };
+	struct errbuf eb = { "" };
+	struct msg req = MSG_INIT(SCAN_ABORT), *rep;
+	struct link *l;
+	double ms, worst = 0, t0;
+	uint32_t id;
+	int n = 0, rc;
+
+	(void)state;
+	snprintf(port, sizeof(port), "/tmp/itest-calib-port-%d", (int)getpid());
+	assert_int_equal(emu_run_start(&r, NULL, args), 0);
+	bool homed = emu_run_wait_log(&r, "-> idle (homed)", 40);
+	if (!homed)
+		dump(&r);
+	assert_true(homed);
+	l = connect_station(port);
+
+	/* Waiting: STATUS answered, WAIT_CONFIRM, confirm WAITING, driver off. */
+	id = start_spr(l);
+	for (t0 = now_ms(); now_ms() - t0 < 1000; n++) {
+		assert_int_equal(status(l, &rep, &ms), 0);
+		worst = ms > worst ? ms : worst;
+		assert_int_equal(rep->u.status.state, MSG_STATE_WAIT_CONFIRM);
+		assert_int_equal(rep->u.status.confirm, 1);
+		assert_false(rep->u.status.flags & MSG_STATUS_MOTOR_ENABLED);
+		msg_free(rep);
+		assert_int_equal(link_poll_reply(l, id, &rep, 0), -ETIMEDOUT);
+		usleep(100000);
+	}
+	assert_int_equal(link_call(l, &req, MSG_OK, NULL, 5000, &eb), 0);
+	t0 = now_ms();
+	rc = link_wait_reply(l, id, &rep, 5000);
+	double end_ms = now_ms() - t0;
+	assert_int_equal(rc, 0);
+	bool aborted = rep->type == MSG_ERROR && rep->u.error.code == MSG_ERR_ABORTED;
+	printf("checked: waiting for the operator: %d STATUS answers WAIT_CONFIRM/WAITING, driver "
+	       "off, slowest %.1f ms (<= %.0f); abort -> %s '%s' in %.0f ms (ABORTED, <= 1000)\n",
+	       n, worst, STATUS_BOUND_MS, msg_type_name(rep->type),
+	       rep->type == MSG_ERROR ? rep->u.error.text : "", end_ms);
+	msg_free(rep);
+	assert_true(n >= 5 && worst <= STATUS_BOUND_MS);
+	assert_true(aborted && end_ms <= 1000);
+
+	/* The operator's button starts it. */
+	id = start_spr(l);
+	usleep(300000);
+	assert_int_equal(kill(r.pid, SIGUSR1), 0);
+	int state_seen = -1;
+	for (t0 = now_ms(); now_ms() - t0 < 3000; usleep(50000)) {
+		assert_int_equal(status(l, &rep, &ms), 0);
+		state_seen = rep->u.status.state;
+		msg_free(rep);
+		if (state_seen == MSG_STATE_CALIBRATING)
+			break;
+	}
+	double started_ms = now_ms() - t0;
+	assert_int_equal(link_call(l, &req, MSG_OK, NULL, 5000, &eb), 0);
+	rc = link_wait_reply(l, id, &rep, 5000);
+	assert_int_equal(rc, 0);
+	aborted = rep->type == MSG_ERROR && rep->u.error.code == MSG_ERR_ABORTED;
+	msg_free(rep);
+	printf("checked: scan button (SIGUSR1) -> state %d (8 CALIBRATING) %.0f ms after the "
+	       "press (<= 3000), then aborted: %s\n", state_seen, started_ms,
+	       aborted ? "yes" : "no");
+	assert_int_equal(state_seen, MSG_STATE_CALIBRATING);
+	assert_true(aborted);
+	link_close(l);
+	assert_int_equal(emu_run_stop(&r), 0);
+	sanitizer_check(&r);
 }
 
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test_teardown(test_calibration_off_the_main_loop, teardown),
+		cmocka_unit_test_teardown(test_calibration_waits_for_the_operator, teardown),
 	};
 
 	log_set_level(LOG_LVL_WARN);
