@@ -25,7 +25,6 @@
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <math.h>
-#include <poll.h>
 #include <string.h>
 #include <stdio.h>
 #include <stdlib.h>

@@ -1,5 +1,6 @@
 /* test_config.c - station.conf loading: defaults, the example file, and
- * every bad-input path naming file, line and problem; key get/set. */
+ * every bad-input path naming file, line and problem; key get/set; live
+ * and at-restart keys. */
 #include <errno.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -234,6 +235,51 @@ static void test_remote_set_refuses_station_only_keys(void **state)
 	       "safety.confirm_timeout_s");
 }
 
+static void test_live_and_restart_keys(void **state)
+{
+	struct station_config run, next, view;
+	struct errbuf eb = { "" };
+	char buf[4096], v[64];
+	int n;
+
+	(void)state;
+	config_defaults(&run);
+	next = run;
+	/* A live key and an at-restart key changed in the configured copy
+	 * only, another live key in the running one only. */
+	assert_int_equal(config_set(&next, "camera.exposure_us", "777", &eb), 0);
+	assert_int_equal(config_set(&next, "camera.buffers", "8", &eb), 0);
+	assert_int_equal(config_set(&run, "scan.columns_per_rev", "512", &eb), 0);
+	config_view(&view, &run, &next);
+	config_get(&view, "camera.buffers", v, sizeof(v));
+	assert_string_equal(v, "8");		/* configured: applies at restart */
+	config_get(&view, "camera.exposure_us", v, sizeof(v));
+	assert_string_equal(v, "2000");		/* live: the running value */
+	config_get(&view, "scan.columns_per_rev", v, sizeof(v));
+	assert_string_equal(v, "512");
+	assert_true(config_live("camera.exposure_us"));
+	assert_true(config_live("log.level"));
+	assert_false(config_live("camera.width"));
+	assert_false(config_live("safety.allow_remote_start"));	/* station-only */
+	assert_false(config_live("no.such_key"));
+	n = config_restart_dump(&run, buf, sizeof(buf));
+	assert_true(n > 0);
+	assert_non_null(strstr(buf, "camera.buffers=4\n"));	/* running value */
+	assert_null(strstr(buf, "camera.exposure_us="));
+	assert_null(strstr(buf, "safety."));
+	assert_null(strstr(buf, "log.level="));
+	int lines = 0;
+	for (const char *p = buf; (p = strchr(p, '\n')); p++)
+		lines++;
+	assert_int_equal(config_restart_dump(&run, buf, 16), -ENOSPC);
+	printf("checked: config_view shows live keys running (exposure 2000, columns 512) and "
+	       "at-restart keys configured (buffers 8); config_live true for exposure/log.level, "
+	       "false for camera.width, station-only and unknown keys; the restart list has %d "
+	       "keys with running values (buffers=4), no live or station-only key; -ENOSPC when "
+	       "short\n", lines);
+	assert_int_equal(lines, 13);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -244,6 +290,7 @@ int main(void)
 		cmocka_unit_test(test_get_set_dump),
 		cmocka_unit_test(test_save_key_keeps_the_rest),
 		cmocka_unit_test(test_remote_set_refuses_station_only_keys),
+		cmocka_unit_test(test_live_and_restart_keys),
 	};
 	return cmocka_run_group_tests_name("config", tests, NULL, NULL);
 }
