@@ -121,12 +121,17 @@ static const struct {
 
 /* ---- the worker -------------------------------------------------------- */
 
+/* Set on the worker's own thread (its pthread_t may not be stored yet when
+ * it first runs). */
+static _Thread_local bool calib_on_worker;
+
 static void *calib_worker(void *arg)
 {
 	struct station *st = arg;
 	struct calib_job *j = &st->cal;
 	uint64_t one = 1;
 
+	calib_on_worker = true;
 	j->rc = calib_kinds[j->kind].fn(st, j->params, j->json, sizeof(j->json), &j->eb);
 	if (j->rc < 0 && atomic_load(&j->cancel) && !j->fault)
 		j->rc = errbuf_set(&j->eb, -ECANCELED, "calibration %s: aborted (%s)",
@@ -139,7 +144,8 @@ static void *calib_worker(void *arg)
 
 bool calib_in_worker(const struct station *st)
 {
-	return st->cal.running && pthread_equal(pthread_self(), st->cal.thread);
+	(void)st;
+	return calib_on_worker;
 }
 
 void calib_defer_fault(struct station *st, enum st_fault f, const char *text)
@@ -164,8 +170,6 @@ int calib_start(struct station *st)
 	j->next_progress_ns = 0;
 	log_info("calibration %s: start (params %s)", calib_kinds[j->kind].kind,
 		 j->params[0] ? j->params : "{}");
-	/* running before the thread exists: the worker's first stationd_fault
-	 * must already be deferred. */
 	j->running = true;
 	rc = pthread_create(&j->thread, NULL, calib_worker, st);
 	if (rc) {
@@ -203,7 +207,9 @@ void calib_finish(struct station *st)
 	}
 	if (j->fault)
 		stationd_fault(st, j->fault, "%s", j->fault_text);
-	if (st->sm.state == ST_FAULT && j->rc == -ECANCELED)
+	if (j->fault && j->rc < 0)
+		j->rc = -EPERM;	/* the reply says FAULT; eb keeps the cause */
+	else if (st->sm.state == ST_FAULT && j->rc == -ECANCELED)
 		j->rc = errbuf_set(&j->eb, -EPERM, "calibration %s: stopped by a fault: %s", kind,
 				   st->sm.fault_text);
 	/* A new exposure is in force at once, as the configuration key's is. */

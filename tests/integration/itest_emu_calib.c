@@ -7,7 +7,8 @@
  * homing, SCAN_ABORT ends a running calibration with ABORTED and the driver
  * off. Without remote start, a calibration that moves the arm waits for the
  * operator (WAIT_CONFIRM, STATUS answered), an abort then ends it at once,
- * and the scan button starts it (CALIBRATING). The emulator's physics is
+ * and the scan button starts it (CALIBRATING); a camera fault found by the
+ * calibration (unplugged) is latched. The emulator's physics is
  * the truth: the arm turns (STATUS angle), the driver line goes low. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -323,7 +324,8 @@ static void test_calibration_waits_for_the_operator(void **state)
 	const char *args[] = { "--target", "front", "--max-speed", "360", "--home-speed", "90",
 			       "--accel", "2000", "--supersample", "1", "--time-samples", "1",
 			       "--set", "safety.allow_remote_start=0",
-			       "--set", "safety.confirm_timeout_s=20", "--pty-link", port, NULL };
+			       "--set", "safety.confirm_timeout_s=20", "--unplug-at", "1",
+			       "--pty-link", port, NULL };
 	struct errbuf eb = { "" };
 	struct msg req = MSG_INIT(SCAN_ABORT), *rep;
 	struct link *l;
@@ -389,6 +391,23 @@ static void test_calibration_waits_for_the_operator(void **state)
 	       aborted ? "yes" : "no");
 	assert_int_equal(state_seen, MSG_STATE_CALIBRATING);
 	assert_true(aborted);
+
+	/* A fault the worker finds (the camera was unplugged at 1 s) is
+	 * latched by the main loop when the worker has ended. */
+	struct msg cq = MSG_INIT(CALIB_STEP);
+	cq.u.calib_step.kind = "exposure";
+	cq.u.calib_step.params = "";
+	rc = link_call(l, &cq, MSG_CALIB_RESULT, NULL, 10000, &eb);
+	assert_int_equal(status(l, &rep, &ms), 0);
+	int fstate = rep->u.status.state, fault = rep->u.status.fault;
+	printf("checked: exposure calibration with the camera unplugged: '%s' (ERROR FAULT), then "
+	       "STATUS state %d (9 FAULT), fault %d (4 camera): %s\n", rc < 0 ? eb.msg : "ok",
+	       fstate, fault, rep->u.status.fault_text);
+	msg_free(rep);
+	assert_true(rc < 0);
+	assert_non_null(strstr(eb.msg, ": FAULT: "));
+	assert_int_equal(fstate, MSG_STATE_FAULT);
+	assert_int_equal(fault, MSG_FAULT_CAMERA);
 	link_close(l);
 	assert_int_equal(emu_run_stop(&r), 0);
 	sanitizer_check(&r);
