@@ -133,7 +133,7 @@ void link_close(struct link *l)
 	for (unsigned i = 0; i < l->rxq_n; i++)
 		msg_free(l->rxq[(l->rxq_head + i) % LINK_RXQ_MAX]);
 	free(l->asm_buf);
-	free(l->out);
+	link_out_free(l);
 	frame_decoder_free(l->dec);
 	if (l->wake_fd >= 0)
 		close(l->wake_fd);

@@ -57,7 +57,10 @@
  * they hold (sender in flight, receiver held out of order). */
 #define LINK_WINDOW          1024
 #define LINK_WINDOW_BYTES    (8u * 1024 * 1024)
-#define LINK_MIN_PAYLOAD     256	/* adaptive frame size floor */
+#define LINK_MIN_PAYLOAD     256	/* smallest max_payload a peer may set */
+/* Adaptive frame size floor: on a line losing ~3e-3 of its bytes a 64-byte
+ * frame arrives intact 77 % of the time, a 256-byte one 43 %. */
+#define LINK_FLOOR_PAYLOAD   64
 #define LINK_CAP_ZSTD        (1u << 0)
 
 enum link_role { LINK_ROLE_HOST = 0, LINK_ROLE_STATION = 1 };
@@ -97,6 +100,8 @@ struct link_stats {
 	uint64_t retransmissions;	/* DATA frames sent again (all causes) */
 	uint64_t fast_retransmissions;	/* of which triggered by sack */
 	uint64_t probes;		/* tail-loss probes sent (ACKREQ) */
+	uint64_t window_full_us;	/* time messages waited for a full send window */
+	uint64_t spare_copies;		/* of the retransmissions: sent into a stalled window */
 	uint64_t stalled_frames;	/* partial frames given up: no bytes came */
 	uint64_t duplicates_dropped;
 	uint64_t out_of_window;

@@ -49,7 +49,7 @@ static void try_reopen(struct link *l)
 	l->reopen_backoff_ms = 0;
 	l->transport_ok = true;
 	frame_decoder_reset(l->dec);
-	l->out_off = l->out_len = 0;
+	link_out_drop(l, true);
 	if (l->state != LINK_REFUSED)
 		l->state = LINK_CONNECTING;
 	l->last_syn_us = 0;
@@ -88,23 +88,6 @@ static int do_read(struct link *l, int timeout_ms)
 		if (total >= READ_BUDGET)
 			return 0;
 	}
-}
-
-static int do_write(struct link *l)
-{
-	while (link_out_pending(l)) {
-		ssize_t k = l->t->write(l->t, l->out + l->out_off, link_out_pending(l), 0);
-		if (k < 0)
-			return (int)k;
-		if (k == 0)
-			break;
-		l->out_off += (size_t)k;
-		l->st.bytes_sent += (uint64_t)k;
-		l->st.writes++;
-	}
-	if (l->out_off == l->out_len)
-		l->out_off = l->out_len = 0;
-	return 0;
 }
 
 void *link_io_main(void *arg)
@@ -149,7 +132,7 @@ void *link_io_main(void *arg)
 		fd = l->t->fd(l->t);
 		pthread_mutex_unlock(&l->mu);
 
-		rc = do_write(l);
+		rc = link_out_write(l);
 		timeout_ms = (int)((wait_us + 999) / 1000);
 		if (fd >= 0) {
 			pf[nf++] = (struct pollfd){ .fd = fd, .events = POLLIN | (link_out_pending(l) ? POLLOUT : 0) };
@@ -160,7 +143,7 @@ void *link_io_main(void *arg)
 				if (pf[0].revents & (POLLIN | POLLHUP | POLLERR))
 					rc = do_read(l, 0);
 				if (rc == 0 && (pf[0].revents & POLLOUT))
-					rc = do_write(l);
+					rc = link_out_write(l);
 			}
 		} else if (rc == 0) {
 			pf[0] = (struct pollfd){ .fd = l->wake_fd, .events = POLLIN };

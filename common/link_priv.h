@@ -15,6 +15,7 @@ struct link_txslot {
 	uint8_t *frame;		/* encoded frame, `cap` bytes allocated */
 	size_t len, cap;
 	bool used, sacked;
+	bool spared;		/* a spare copy went out since the last loss-driven send */
 	unsigned tries;		/* transmissions so far */
 	uint64_t stamp;		/* order of the last transmission in the stream */
 	uint64_t first_stamp;	/* of the first: an ack proves only that much */
@@ -29,6 +30,14 @@ struct link_rxslot {
 	bool used;		/* complete: waits for delivery in order */
 	bool partial;		/* pieces arriving; data has `len` bytes */
 	uint32_t have[FRAME_MAX_PAYLOAD / FRAME_PIECE_UNIT / 32];
+};
+
+/* A write queue of encoded frames: bytes [off, len) wait; the frame that
+ * contains byte off starts at fstart (<= off), so a queue can be cut at a
+ * frame boundary and another queue can go first without splitting a frame. */
+struct link_outq {
+	uint8_t *buf;
+	size_t len, off, fstart, cap;
 };
 
 struct link_txmsg {
@@ -74,8 +83,10 @@ struct link {
 	uint16_t tx_base, tx_next;	/* oldest unacked, next to assign */
 	size_t tx_bytes;		/* payload bytes of the unacked frames */
 	uint64_t tx_stamp;
+	int64_t win_full_since;		/* a message waits for window room since, or 0 */
 	uint32_t cur_payload, max_payload;
 	int64_t srtt_us, rttvar_us;
+	int64_t low_rtt_us;		/* the line's RTT without queueing: low samples, slow to rise */
 	bool have_rtt;
 	/* frame size estimator: outcomes of recent frames (decayed) */
 	double est_ok_bytes, est_lost_bytes, est_lost;
@@ -98,10 +109,10 @@ struct link {
 	bool asm_discard;
 	bool ack_pending;
 
-	/* wire */
+	/* wire: two queues of whole frames; repeats (resent DATA) go out
+	 * before the new frames queued ahead of them, at a frame boundary */
 	struct frame_decoder *dec;
-	uint8_t *out;
-	size_t out_len, out_off, out_cap;
+	struct link_outq out, rep;
 
 	int64_t last_rx_us, last_syn_us, last_keepalive_us, reopen_at_us;
 	int64_t last_frame_us;		/* last good frame or decoder progress */
@@ -140,8 +151,20 @@ void link_fail_pending_locked(struct link *l, int err);
 /* Internal functions shared by link_*.c (lock held unless noted). */
 #define LINK_SACK_BYTES (LINK_WINDOW / 8)
 /* link_wire.c */
+/* Queues a frame for writing (new frames, acks, control). */
 int link_out_append(struct link *l, const uint8_t *p, size_t n);
+/* Queues a resent DATA frame: written before the new frames queued so far
+ * (the stamps of loss detection stay true: a repeat's arrival is never used
+ * as news about frames queued before it). */
+int link_out_append_repeat(struct link *l, const uint8_t *p, size_t n);
 size_t link_out_pending(const struct link *l);
+/* Writes what the transport takes now; 0 or a transport error. */
+int link_out_write(struct link *l);
+/* Drops the queued bytes but the rest of a frame partly written (so the
+ * peer's decoder is not left waiting in the middle of one). reset: drop
+ * everything (a new transport stream). */
+void link_out_drop(struct link *l, bool reset);
+void link_out_free(struct link *l);
 uint16_t link_cur_ack(const struct link *l);
 uint32_t link_cur_sack(const struct link *l);
 void link_send_ack(struct link *l, uint8_t flags, uint16_t seq);

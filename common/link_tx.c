@@ -21,7 +21,7 @@
 #define PROBE_MAX_US         250000
 /* Bytes queued for writing beyond which no new frame is built: enough to
  * keep the line busy, small enough that acks and probes are not delayed. */
-#define OUT_HIGH(l)          (4 * (size_t)(l)->cur_payload + 4096)
+#define OUT_HIGH(l)          (4 * (size_t)(l)->cur_payload + 16384)
 /* A sent frame's buffer is kept for the slot's next frame up to this size. */
 #define SLOT_KEEP_BYTES      8192
 
@@ -29,6 +29,10 @@ void link_rtt_sample(struct link *l, int64_t r)
 {
 	if (r < 0)
 		r = 0;
+	if (!l->have_rtt || r < l->low_rtt_us)
+		l->low_rtt_us = r;
+	else
+		l->low_rtt_us += (r - l->low_rtt_us) / 64;
 	if (!l->have_rtt) {
 		l->srtt_us = r;
 		l->rttvar_us = r / 2;
@@ -83,8 +87,8 @@ static void estimate(struct link *l, size_t frame_bytes, bool lost)
 	}
 	if (n > cap)
 		n = cap;
-	if (n < LINK_MIN_PAYLOAD)
-		n = LINK_MIN_PAYLOAD;
+	if (n < LINK_FLOOR_PAYLOAD)
+		n = LINK_FLOOR_PAYLOAD;
 	l->cur_payload = (uint32_t)n;
 	l->est_n = 0;
 	l->est_ok_bytes /= 2;
@@ -98,7 +102,8 @@ static void estimate(struct link *l, size_t frame_bytes, bool lost)
 static int send_pieces(struct link *l, struct link_txslot *s)
 {
 	struct frame_hdr h;
-	uint32_t unit = l->cur_payload - l->cur_payload % FRAME_PIECE_UNIT;
+	uint32_t unit = l->cur_payload < FRAME_PIECE_UNIT ? FRAME_PIECE_UNIT :
+			l->cur_payload - l->cur_payload % FRAME_PIECE_UNIT;
 	uint8_t *buf = malloc(unit + FRAME_PIECE_HDR + FRAME_OVERHEAD);
 	const uint8_t *pl = s->frame + FRAME_HDR_BYTES;
 
@@ -123,7 +128,7 @@ static int send_pieces(struct link *l, struct link_txslot *s)
 		}
 		memcpy(q + FRAME_PIECE_HDR, pl + off, n);
 		k = frame_encode(&ph, q, buf, unit + FRAME_PIECE_HDR + FRAME_OVERHEAD);
-		if (k < 0 || link_out_append(l, buf, (size_t)k) < 0) {
+		if (k < 0 || link_out_append_repeat(l, buf, (size_t)k) < 0) {
 			free(buf);
 			return -ENOMEM;
 		}
@@ -132,15 +137,19 @@ static int send_pieces(struct link *l, struct link_txslot *s)
 	return 0;
 }
 
-static void retransmit(struct link *l, struct link_txslot *s, bool fast)
+/* Sends slot s again. lost: it is known lost (an outcome for the size
+ * estimator); otherwise a spare copy while the window is stalled. */
+static void resend(struct link *l, struct link_txslot *s, bool lost)
 {
-	estimate(l, s->len, true);
-	if (s->len - FRAME_OVERHEAD > l->cur_payload) {
+	if (lost)
+		estimate(l, s->len, true);
+	s->spared = !lost;
+	if (s->len - FRAME_OVERHEAD > l->cur_payload && s->len - FRAME_OVERHEAD > FRAME_PIECE_UNIT) {
 		if (send_pieces(l, s) < 0)
 			return;
 	} else {
 		frame_refresh_ack(s->frame, link_cur_ack(l), link_cur_sack(l));
-		if (link_out_append(l, s->frame, s->len) < 0)
+		if (link_out_append_repeat(l, s->frame, s->len) < 0)
 			return;
 	}
 	l->ack_pending = false;
@@ -149,8 +158,45 @@ static void retransmit(struct link *l, struct link_txslot *s, bool fast)
 	s->sent_us = link_now_us();
 	s->rto_us = s->rto_us * 2 > RTO_MAX_US ? RTO_MAX_US : s->rto_us * 2;
 	l->st.retransmissions++;
+}
+
+static void retransmit(struct link *l, struct link_txslot *s, bool fast)
+{
+	resend(l, s, true);
 	if (fast)
 		l->st.fast_retransmissions++;
+}
+
+/* A window stalled on a lossy line: every frame sent is acked but a few
+ * that were lost again and again, and the line idles while each repeat
+ * waits a round trip (or a probe) to be known lost. Spare copies of those
+ * frames, oldest first, while the line would idle, cut the rounds: with
+ * a frame loss p, both copies fail with p^2. Only the oldest frames still
+ * missing block the window: each of the first SPARE_FRAMES gets one spare
+ * copy per loss-driven repeat, the first SPARE_DOUBLE two (all three lost:
+ * p^3). */
+#define SPARE_FRAMES 32
+#define SPARE_DOUBLE 4
+static void send_spares(struct link *l)
+{
+	int64_t now = link_now_us(), gap = l->have_rtt ? l->srtt_us / 2 : 1000;
+	uint16_t inflight = (uint16_t)(l->tx_next - l->tx_base);
+
+	if (l->est_lost < 0.5 || l->cur_payload > SLOT_KEEP_BYTES)
+		return;		/* no loss seen lately, or frames too big to copy freely */
+	for (uint16_t i = 0, n = 0; i < inflight && n < SPARE_FRAMES && link_out_pending(l) < OUT_HIGH(l); i++) {
+		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+		if (!s->used || s->sacked)
+			continue;
+		n++;
+		if (!s->spared && now - s->sent_us >= gap) {
+			/* the very oldest block the most: two spares */
+			for (int c = 0; c < (n <= SPARE_DOUBLE ? 2 : 1); c++) {
+				resend(l, s, false);
+				l->st.spare_copies++;
+			}
+		}
+	}
 }
 
 
@@ -254,6 +300,7 @@ void link_fill_window(struct link *l)
 		s->len = (size_t)k;
 		s->used = true;
 		s->sacked = false;
+		s->spared = false;
 		s->tries = 1;
 		s->stamp = s->first_stamp = ++l->tx_stamp;
 		s->sent_us = link_now_us();
@@ -272,6 +319,22 @@ void link_fill_window(struct link *l)
 			pthread_cond_broadcast(&l->cv);
 		}
 	}
+	/* how long messages wait for room in the window (a stalled window) */
+	{
+		bool full = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= LINK_WINDOW ||
+					    l->tx_bytes >= LINK_WINDOW_BYTES);
+		int64_t now;
+
+		if (full)
+			send_spares(l);
+		now = full || l->win_full_since ? link_now_us() : 0;
+		if (full && !l->win_full_since)
+			l->win_full_since = now;
+		else if (!full && l->win_full_since) {
+			l->st.window_full_us += (uint64_t)(now - l->win_full_since);
+			l->win_full_since = 0;
+		}
+	}
 }
 
 void link_send_probe(struct link *l)
@@ -284,9 +347,19 @@ void link_send_probe(struct link *l)
 	link_send_ack(l, FRAME_F_ACKREQ, l->probe_seq);
 }
 
+/* Every 2 x RTT + 1 ms (2..250 ms) for the tail of a burst. A stalled
+ * window sends nothing new that could reveal a lost repeat: there the
+ * repeats go out ahead of any queue, and a probe follows every 1.5 x the
+ * line's unqueued RTT (>= 0.5 ms). */
+#define PROBE_STALL_MIN_US 500
 static int64_t probe_interval(const struct link *l)
 {
 	int64_t p = l->have_rtt ? 2 * l->srtt_us + 1000 : RTO_INIT_US / 4;
+
+	if (l->win_full_since && l->have_rtt) {
+		p = l->low_rtt_us + l->low_rtt_us / 2;
+		return p < PROBE_STALL_MIN_US ? PROBE_STALL_MIN_US : p > PROBE_MAX_US ? PROBE_MAX_US : p;
+	}
 	return p < PROBE_MIN_US ? PROBE_MIN_US : p > PROBE_MAX_US ? PROBE_MAX_US : p;
 }
 

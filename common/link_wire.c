@@ -10,38 +10,125 @@
 #include "common/log.h"
 #include "common/version.h"
 
-int link_out_append(struct link *l, const uint8_t *p, size_t n)
+static size_t frame_len_at(const uint8_t *p)
 {
-	if (l->out_off && l->out_off == l->out_len)
-		l->out_off = l->out_len = 0;
-	if (l->out_cap - l->out_len < n) {
-		size_t cap = l->out_cap ? l->out_cap : 4 * FRAME_MAX_BYTES;
-		uint8_t *q;
+	return FRAME_OVERHEAD + ((size_t)p[14] | (size_t)p[15] << 8 | (size_t)p[16] << 16 | (size_t)p[17] << 24);
+}
 
-		if (l->out_off) {	/* reclaim the written head first */
-			memmove(l->out, l->out + l->out_off, l->out_len - l->out_off);
-			l->out_len -= l->out_off;
-			l->out_off = 0;
+static int outq_append(struct link_outq *q, const uint8_t *p, size_t n)
+{
+	if (q->off && q->off == q->len)
+		q->off = q->len = q->fstart = 0;
+	if (q->cap - q->len < n) {
+		size_t cap = q->cap ? q->cap : 4 * FRAME_MAX_BYTES;
+		uint8_t *b;
+
+		if (q->fstart) {	/* reclaim the written head first (whole frames) */
+			memmove(q->buf, q->buf + q->fstart, q->len - q->fstart);
+			q->len -= q->fstart;
+			q->off -= q->fstart;
+			q->fstart = 0;
 		}
-		while (cap - l->out_len < n)
+		while (cap - q->len < n)
 			cap *= 2;
-		if (cap != l->out_cap) {
-			q = realloc(l->out, cap);
-			if (!q)
+		if (cap != q->cap) {
+			b = realloc(q->buf, cap);
+			if (!b)
 				return -ENOMEM;
-			l->out = q;
-			l->out_cap = cap;
+			q->buf = b;
+			q->cap = cap;
 		}
 	}
-	memcpy(l->out + l->out_len, p, n);
-	l->out_len += n;
+	memcpy(q->buf + q->len, p, n);
+	q->len += n;
+	return 0;
+}
+
+/* k more bytes were written: moves fstart over the frames done. */
+static void outq_advance(struct link_outq *q, size_t k)
+{
+	q->off += k;
+	while (q->fstart < q->off && q->fstart + frame_len_at(q->buf + q->fstart) <= q->off)
+		q->fstart += frame_len_at(q->buf + q->fstart);
+	if (q->off == q->len)
+		q->off = q->len = q->fstart = 0;
+}
+
+static void outq_drop(struct link_outq *q, bool reset)
+{
+	if (!reset && q->off > q->fstart)	/* mid-frame: finish it */
+		q->len = q->fstart + frame_len_at(q->buf + q->fstart);
+	else
+		q->len = q->off;
+	if (reset || q->off == q->len)
+		q->off = q->len = q->fstart = 0;
+}
+
+int link_out_append(struct link *l, const uint8_t *p, size_t n)
+{
+	if (outq_append(&l->out, p, n) < 0)
+		return -ENOMEM;
+	l->st.frames_sent++;
+	return 0;
+}
+
+int link_out_append_repeat(struct link *l, const uint8_t *p, size_t n)
+{
+	if (outq_append(&l->rep, p, n) < 0)
+		return -ENOMEM;
 	l->st.frames_sent++;
 	return 0;
 }
 
 size_t link_out_pending(const struct link *l)
 {
-	return l->out_len - l->out_off;
+	return l->out.len - l->out.off + l->rep.len - l->rep.off;
+}
+
+int link_out_write(struct link *l)
+{
+	for (;;) {
+		struct link_outq *q;
+		size_t n;
+		ssize_t k;
+
+		/* repeats first, but never inside a new frame half written */
+		if (l->rep.off < l->rep.len && (l->out.off == l->out.fstart || l->rep.off > l->rep.fstart)) {
+			q = &l->rep;
+			n = q->len - q->off;
+		} else if (l->out.off < l->out.len) {
+			q = &l->out;
+			n = q->len - q->off;
+			if (l->rep.off < l->rep.len)	/* up to the end of this frame */
+				n = q->fstart + frame_len_at(q->buf + q->fstart) - q->off;
+		} else {
+			return 0;
+		}
+		k = l->t->write(l->t, q->buf + q->off, n, 0);
+		if (k < 0)
+			return (int)k;
+		if (k == 0)
+			return 0;
+		outq_advance(q, (size_t)k);
+		l->st.bytes_sent += (uint64_t)k;
+		l->st.writes++;
+	}
+}
+
+void link_out_drop(struct link *l, bool reset)
+{
+	/* a queue starts only at a frame boundary of the other: at most one
+	 * of the two is in the middle of a frame */
+	outq_drop(&l->rep, reset);
+	outq_drop(&l->out, reset);
+}
+
+void link_out_free(struct link *l)
+{
+	free(l->out.buf);
+	free(l->rep.buf);
+	memset(&l->out, 0, sizeof(l->out));
+	memset(&l->rep, 0, sizeof(l->rep));
 }
 
 uint16_t link_cur_ack(const struct link *l)

@@ -7,6 +7,7 @@
  * each at that rate) as a fraction of the clean relay in the same run, with
  * goals asserted; writes a JSON report. */
 #include <errno.h>
+#include <math.h>
 #include <fcntl.h>
 #include <pthread.h>
 #include <pty.h>
@@ -257,9 +258,21 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 		return -1;
 	st = link_open(transport_tty_open(relay_path(r, 0), 4000000, &eb), &sc, &eb);
 	host = link_open(transport_tty_open(relay_path(r, 1), 4000000, &eb), &hc, &eb);
-	if (!st || !host || tstation_start(&ts, st, "bench", src) < 0 ||
-	    link_wait_connected(host, 20000, &eb) < 0) {
+	if (!st || !host || tstation_start(&ts, st, "bench", src) < 0) {
 		fprintf(stderr, "bench_link: lossy setup failed: %s\n", eb.msg);
+		link_close(host);
+		link_close(st);
+		relay_free(r);
+		return -1;
+	}
+	/* at 1e-2 the handshake itself may not get through: the download's
+	 * own wait is then bounded by the limit like the rest */
+	if (limit <= 0 && link_wait_connected(host, 20000, &eb) < 0) {
+		fprintf(stderr, "bench_link: lossy setup failed: %s\n", eb.msg);
+		tstation_stop(&ts);
+		link_close(host);
+		link_close(st);
+		relay_free(r);
 		return -1;
 	}
 	o.compress = false;
@@ -267,7 +280,9 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	if (limit > 0) {	/* progress in small steps; give up soon once silenced */
 		o.chunk = 64 << 10;
 		o.stall_timeout_ms = 5000;
-		o.reconnect_timeout_ms = 3000;
+		/* the first session may take long to come up on such a line;
+		 * once silenced at the limit, the download ends within this */
+		o.reconnect_timeout_ms = 15000;
 		o.max_reconnects = 4;
 	}
 	o.progress = lossy_progress;
@@ -306,7 +321,7 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	row->bad_crc = hs.bad_crc;
 	if (getenv("BENCH_LINK_DEBUG"))
 		fprintf(stderr, "  rate %g: station retrans %llu (fast %llu) frames_sent %llu bytes_sent %llu; host retrans %llu "
-			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u\n",
+			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u; window full %.0f ms of %.0f, spare copies %llu\n",
 			rate, (unsigned long long)ss.retransmissions, (unsigned long long)ss.fast_retransmissions,
 			(unsigned long long)ss.frames_sent, (unsigned long long)ss.bytes_sent,
 			(unsigned long long)hs.retransmissions, (unsigned long long)hs.frames_sent,
@@ -316,7 +331,8 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 			(unsigned long long)ss.bad_crc, (unsigned long long)ss.resyncs,
 			(unsigned long long)ss.frames_received, (unsigned long long)ss.probes,
 			(unsigned long long)hs.probes, (unsigned long long)ss.stalled_frames,
-			(unsigned long long)hs.stalled_frames, ss.srtt_us, hs.srtt_us);
+			(unsigned long long)hs.stalled_frames, ss.srtt_us, hs.srtt_us,
+			ss.window_full_us / 1e3, row->secs * 1e3, (unsigned long long)ss.spare_copies);
 	tstation_stop(&ts);
 	link_close(host);
 	link_close(st);
@@ -326,6 +342,18 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	if (system(cmd) != 0)
 		fprintf(stderr, "bench_link: cannot clean %s\n", dir);
 	return rc == 0 ? 0 : -1;
+}
+
+/* BENCH_LINK_LOSSY_RATES="0.001 0.01" runs only those lossy rows. */
+static bool rate_listed(double rate)
+{
+	char buf[128], *save = NULL;
+
+	snprintf(buf, sizeof(buf), "%s", getenv("BENCH_LINK_LOSSY_RATES"));
+	for (char *t = strtok_r(buf, " ,", &save); t; t = strtok_r(NULL, " ,", &save))
+		if (fabs(strtod(t, NULL) - rate) < 1e-9)
+			return true;
+	return false;
 }
 
 /* Fills rows[0..2] (1e-4, 1e-3, 1e-2) and *clean; returns 0 when every goal is met. */
@@ -348,15 +376,21 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 		memset(w, 0, sizeof(*w));
 		w->rate = rates[i];
 		w->goal = goals[i];
+		if (getenv("BENCH_LINK_LOSSY_RATES") && !rate_listed(rates[i])) {
+			w->ok = true;	/* not asked for: not judged */
+			snprintf(w->verdict, sizeof(w->verdict), "not run (BENCH_LINK_LOSSY_RATES)");
+			continue;
+		}
 		if (i == 2)
 			truncate(src, UNUSABLE_BYTES);
 		/* the clean line right before and after each lossy one: the
 		 * ratio compares runs under the same load (machines are shared) */
-		if (i < 2 && (lossy_run(src, dst, 0, LOSSY_BYTES, 0, &c) < 0 || !c.finished)) {
+		bool need_clean = i < 2 || rows[1].clean_mib_s <= 0;
+		if (need_clean && (lossy_run(src, dst, 0, LOSSY_BYTES, 0, &c) < 0 || !c.finished)) {
 			unlink(src);
 			return -1;
 		}
-		w->clean_mib_s = i < 2 ? c.mib_s : rows[1].clean_mib_s;
+		w->clean_mib_s = need_clean ? c.mib_s : rows[1].clean_mib_s;
 		said_n = 0;
 		if (lossy_run(src, dst, w->rate, i == 2 ? UNUSABLE_BYTES : LOSSY_BYTES,
 			      i == 2 ? UNUSABLE_LIMIT_S : 0, w) < 0) {
