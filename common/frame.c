@@ -250,6 +250,15 @@ size_t frame_decoder_pending(const struct frame_decoder *d)
 	return d->end - d->start;
 }
 
+size_t frame_decoder_awaited(const struct frame_decoder *d)
+{
+	struct frame_hdr h;
+
+	if (d->end - d->start < FRAME_HDR_BYTES || frame_parse_header(d->buf + d->start, &h) < 0)
+		return 0;
+	return (size_t)h.len + FRAME_OVERHEAD;
+}
+
 void frame_decoder_skip(struct frame_decoder *d)
 {
 	if (d->start < d->end)

@@ -93,6 +93,9 @@ int frame_decoder_next(struct frame_decoder *d, struct frame_hdr *h, const uint8
 const struct frame_stats *frame_decoder_stats(const struct frame_decoder *d);
 /* Bytes buffered that are not yet a complete frame. */
 size_t frame_decoder_pending(const struct frame_decoder *d);
+/* The whole size (framing included) of the frame being assembled when its
+ * header has arrived and passed its checks, else 0. */
+size_t frame_decoder_awaited(const struct frame_decoder *d);
 /* Gives up on the frame being assembled (its sender went silent mid-frame,
  * e.g. the line was cut): skips its first byte as garbage so the bytes after
  * it are scanned again. Call when pending bytes made no progress for long. */

@@ -49,7 +49,7 @@ static void try_reopen(struct link *l)
 	l->reopen_backoff_ms = 0;
 	l->transport_ok = true;
 	frame_decoder_reset(l->dec);
-	link_out_drop(l, true);
+	link_out_drop(l);
 	if (l->state != LINK_REFUSED)
 		l->state = LINK_CONNECTING;
 	l->last_syn_us = 0;
@@ -159,9 +159,9 @@ void *link_io_main(void *arg)
 			link_advance(l);
 		if (rc < 0 && !l->stop) {
 			char why[96];
-			snprintf(why, sizeof(why), "transport: %s", strerror(-rc));
+			snprintf(why, sizeof(why), "transport: %s", transport_strerror(rc));
 			link_session_lost(l, true, why);
-			log_info("link %s: transport error (%s)%s", transport_name(l->t), strerror(-rc),
+			log_info("link %s: transport error (%s)%s", transport_name(l->t), transport_strerror(rc),
 				 l->t->reopen ? ", reopening" : ", cannot reopen");
 		}
 	}

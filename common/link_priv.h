@@ -84,6 +84,7 @@ struct link {
 	size_t tx_bytes;		/* payload bytes of the unacked frames */
 	uint64_t tx_stamp;
 	int64_t win_full_since;		/* a message waits for window room since, or 0 */
+	bool win_filling;		/* messages wait and the window is 3/4 full */
 	uint32_t cur_payload, max_payload;
 	int64_t srtt_us, rttvar_us;
 	int64_t low_rtt_us;		/* the line's RTT without queueing: low samples, slow to rise */
@@ -160,10 +161,12 @@ int link_out_append_repeat(struct link *l, const uint8_t *p, size_t n);
 size_t link_out_pending(const struct link *l);
 /* Writes what the transport takes now; 0 or a transport error. */
 int link_out_write(struct link *l);
-/* Drops the queued bytes but the rest of a frame partly written (so the
- * peer's decoder is not left waiting in the middle of one). reset: drop
- * everything (a new transport stream). */
-void link_out_drop(struct link *l, bool reset);
+/* Drops the queued bytes but the rest of a frame partly written, so the
+ * peer's decoder is not left waiting in the middle of one (it would take
+ * the next handshake for that frame's payload). Also across a reopen: the
+ * line may be the same (a serial port), and on a new one the rest is
+ * garbage before the first sync, skipped. */
+void link_out_drop(struct link *l);
 void link_out_free(struct link *l);
 uint16_t link_cur_ack(const struct link *l);
 uint32_t link_cur_sack(const struct link *l);

@@ -338,6 +338,9 @@ void link_watch_line(struct link *l)
 
 /* A partial frame that makes no progress for this long is given up. */
 #define STALL_US 500000
+/* SYN, SYNACK and REFUSE carry one HELLO or ERROR message, encoded into
+ * 512 bytes (link_session.c). */
+#define HANDSHAKE_FRAME_MAX (512 + FRAME_OVERHEAD)
 
 void link_parse_frames(struct link *l)
 {
@@ -348,6 +351,17 @@ void link_parse_frames(struct link *l)
 	while (frame_decoder_next(l->dec, &h, &p) == 1) {
 		l->last_frame_us = now;
 		on_frame(l, &h, p);
+	}
+	/* While a session is being opened only handshake frames count, and
+	 * they are small: a longer frame awaited is the head of one cut off
+	 * when the line died or the peer dropped its session mid-write, and
+	 * waiting for the rest would swallow the SYN or SYNACKs that follow
+	 * (a reconnect that never comes up). Rescan after its first byte. */
+	while (l->state != LINK_UP && frame_decoder_awaited(l->dec) > HANDSHAKE_FRAME_MAX) {
+		frame_decoder_skip(l->dec);
+		l->st.stalled_frames++;
+		while (frame_decoder_next(l->dec, &h, &p) == 1)
+			on_frame(l, &h, p);
 	}
 	if (!frame_decoder_pending(l->dec)) {
 		l->last_frame_us = now;

@@ -137,6 +137,7 @@ void link_reset_window(struct link *l)
 	l->tx_base = l->tx_next = 0;
 	l->tx_bytes = 0;
 	l->win_full_since = 0;
+	l->win_filling = false;
 	l->rx_next = 0;
 	l->rx_held_bytes = 0;
 	l->asm_len = 0;
@@ -197,9 +198,7 @@ void link_session_end(struct link *l, bool to_down, const char *why, enum log_le
 	}
 	link_reset_window(l);
 	link_fail_pending_locked(l, -ECONNRESET);
-	/* the rest of a frame half written still goes out: a peer's decoder
-	 * waiting for it would take the next handshake for its payload */
-	link_out_drop(l, to_down);
+	link_out_drop(l);	/* but the rest of a frame half written */
 	if (to_down) {
 		l->transport_ok = false;
 		l->state = LINK_DOWN;

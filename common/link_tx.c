@@ -169,7 +169,8 @@ static void retransmit(struct link *l, struct link_txslot *s, bool fast)
 
 /* A window stalled on a lossy line: every frame sent is acked but a few
  * that were lost again and again, and the line idles while each repeat
- * waits a round trip (or a probe) to be known lost. Spare copies of those
+ * waits a round trip (or a probe) to be known lost. Called from 3/4 full
+ * on, so the oldest are usually through before the window stops. Spare copies of those
  * frames, oldest first, while the line would idle, cut the rounds: with
  * a frame loss p, both copies fail with p^2. Only the oldest frames still
  * missing block the window: each of the first SPARE_FRAMES gets one spare
@@ -323,9 +324,13 @@ void link_fill_window(struct link *l)
 	{
 		bool full = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= LINK_WINDOW ||
 					    l->tx_bytes >= LINK_WINDOW_BYTES);
+		/* the oldest missing frames get spares before the window stalls */
+		bool filling = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= LINK_WINDOW / 4 * 3 ||
+					       l->tx_bytes >= LINK_WINDOW_BYTES / 4 * 3);
 		int64_t now;
 
-		if (full)
+		l->win_filling = filling;
+		if (filling)
 			send_spares(l);
 		now = full || l->win_full_since ? link_now_us() : 0;
 		if (full && !l->win_full_since)
@@ -348,7 +353,8 @@ void link_send_probe(struct link *l)
 }
 
 /* Every 2 x RTT + 1 ms (2..250 ms) for the tail of a burst. A stalled
- * window sends nothing new that could reveal a lost repeat: there the
+ * window sends nothing new that could reveal a lost repeat: from 3/4 full
+ * on the
  * repeats go out ahead of any queue, and a probe follows every 1.5 x the
  * line's unqueued RTT (>= 0.5 ms). */
 #define PROBE_STALL_MIN_US 500
@@ -356,7 +362,7 @@ static int64_t probe_interval(const struct link *l)
 {
 	int64_t p = l->have_rtt ? 2 * l->srtt_us + 1000 : RTO_INIT_US / 4;
 
-	if (l->win_full_since && l->have_rtt) {
+	if (l->win_filling && l->have_rtt) {
 		p = l->low_rtt_us + l->low_rtt_us / 2;
 		return p < PROBE_STALL_MIN_US ? PROBE_STALL_MIN_US : p > PROBE_MAX_US ? PROBE_MAX_US : p;
 	}

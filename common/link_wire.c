@@ -54,13 +54,13 @@ static void outq_advance(struct link_outq *q, size_t k)
 		q->off = q->len = q->fstart = 0;
 }
 
-static void outq_drop(struct link_outq *q, bool reset)
+static void outq_drop(struct link_outq *q)
 {
-	if (!reset && q->off > q->fstart)	/* mid-frame: finish it */
+	if (q->off > q->fstart)	/* mid-frame: finish it */
 		q->len = q->fstart + frame_len_at(q->buf + q->fstart);
 	else
 		q->len = q->off;
-	if (reset || q->off == q->len)
+	if (q->off == q->len)
 		q->off = q->len = q->fstart = 0;
 }
 
@@ -115,12 +115,12 @@ int link_out_write(struct link *l)
 	}
 }
 
-void link_out_drop(struct link *l, bool reset)
+void link_out_drop(struct link *l)
 {
 	/* a queue starts only at a frame boundary of the other: at most one
 	 * of the two is in the middle of a frame */
-	outq_drop(&l->rep, reset);
-	outq_drop(&l->out, reset);
+	outq_drop(&l->rep);
+	outq_drop(&l->out);
 }
 
 void link_out_free(struct link *l)

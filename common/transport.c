@@ -1,5 +1,6 @@
 /* transport.c - helpers common to every transport. */
 #include <errno.h>
+#include <string.h>
 #include <time.h>
 
 #include "common/transport.h"
@@ -8,6 +9,15 @@ void transport_close(struct transport *t)
 {
 	if (t && t->close)
 		t->close(t);
+}
+
+const char *transport_strerror(int err)
+{
+	if (err == -EPIPE)
+		return "the line was closed or hung up (end of stream)";
+	if (err == -ENODEV)
+		return "device gone (unplugged)";
+	return strerror(err < 0 ? -err : err);
 }
 
 static long long now_ms(void)

@@ -6,12 +6,14 @@
  * CONTRACT for implementers (the link relies on exactly this):
  * - read(t, buf, cap, timeout_ms): waits at most timeout_ms (0: do not wait,
  *   -1: forever) for at least one byte; returns the number of bytes read
- *   (1..cap), 0 if the time ran out, -EPIPE if the peer is gone (EOF, hangup,
- *   USB disconnect: reopen may help), another negative errno on error. Must
- *   not return -EINTR or -EAGAIN (retry or report 0).
+ *   (1..cap), 0 if the time ran out, -EPIPE if the stream ended (EOF,
+ *   hangup, the peer closed it: reopen may help), -ENODEV if the device
+ *   itself is gone (unplugged: the USB device left, the tty node vanished or
+ *   now names another device; reopen may find it again), another negative
+ *   errno on error. Must not return -EINTR or -EAGAIN (retry or report 0).
  * - write(t, buf, n, timeout_ms): writes 1..n bytes, waiting at most
  *   timeout_ms for room; returns the count, 0 if no room in time, -EPIPE if
- *   the peer is gone, another negative errno. Short writes are normal; the
+ *   the stream ended, -ENODEV if the device is gone, another negative errno. Short writes are normal; the
  *   link never assumes a write is atomic or message-aligned.
  * - fd(t): a file descriptor that poll() reports POLLIN when read would not
  *   block and POLLOUT when write would not block, or -1 if there is none
@@ -58,6 +60,10 @@ static inline const char *transport_name(const struct transport *t)
 	return t ? t->name : "(none)";
 }
 void transport_close(struct transport *t);
+/* What a transport error means, for logs and messages: -EPIPE "the line
+ * was closed or hung up (end of stream)", -ENODEV "device gone
+ * (unplugged)", otherwise strerror. */
+const char *transport_strerror(int err);
 /* Writes all n bytes, waiting at most timeout_ms in total; returns 0,
  * -ETIMEDOUT or the transport's error. */
 int transport_write_all(struct transport *t, const void *buf, size_t n, int timeout_ms);

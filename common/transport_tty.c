@@ -5,6 +5,7 @@
 #include <stdbool.h>
 #include <fcntl.h>
 #include <sys/ioctl.h>
+#include <sys/stat.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -131,12 +132,25 @@ static int tty_do_open(struct tty_priv *p, struct errbuf *eb)
 	return 0;
 }
 
+/* An ended stream on a tty whose node is gone (or now names another
+ * device: re-enumerated, a new pty behind the symlink) is an unplug. */
+static ssize_t tty_why(const struct tty_priv *p, ssize_t rc)
+{
+	struct stat have, now;
+
+	if (rc != -EPIPE || fstat(p->fd, &have) < 0)
+		return rc;
+	if (stat(p->path, &now) < 0)
+		return errno == ENOENT || errno == ENODEV || errno == ENXIO ? -ENODEV : rc;
+	return now.st_rdev != have.st_rdev ? -ENODEV : rc;
+}
+
 static ssize_t tty_read(struct transport *t, void *buf, size_t cap, int timeout_ms)
 {
 	struct tty_priv *p = t->priv;
 	if (p->fd < 0)
 		return -EPIPE;
-	return transport_fdio_read(p->fd, buf, cap, timeout_ms);
+	return tty_why(p, transport_fdio_read(p->fd, buf, cap, timeout_ms));
 }
 
 static ssize_t tty_write(struct transport *t, const void *buf, size_t n, int timeout_ms)
@@ -144,7 +158,7 @@ static ssize_t tty_write(struct transport *t, const void *buf, size_t n, int tim
 	struct tty_priv *p = t->priv;
 	if (p->fd < 0)
 		return -EPIPE;
-	return transport_fdio_write(p->fd, buf, n, timeout_ms, 0);
+	return tty_why(p, transport_fdio_write(p->fd, buf, n, timeout_ms, 0));
 }
 
 static int tty_fd(struct transport *t)

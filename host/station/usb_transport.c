@@ -85,10 +85,11 @@ static int usbt_submit(struct usbt_xfer *xf)
 		return 0;
 	}
 	xf->state = XF_IDLE;
-	if (r == LIBUSB_ERROR_NO_DEVICE)
+	if (r == LIBUSB_ERROR_NO_DEVICE) {
 		usbt_mark_gone(xf->u);
-	else
-		xf->u->failed = 1;
+		return -ENODEV;
+	}
+	xf->u->failed = 1;
 	return -EPIPE;
 }
 
@@ -167,7 +168,9 @@ static ssize_t usbt_read(struct transport *t, void *buf, size_t cap, int timeout
 			}
 			return (ssize_t)n;
 		}
-		if (u->gone || u->failed)
+		if (u->gone)
+			return -ENODEV;
+		if (u->failed)
 			return -EPIPE;
 		if (timeout_ms == 0) {
 			if (polled)
@@ -197,12 +200,14 @@ static ssize_t usbt_write(struct transport *t, const void *buf, size_t n, int ti
 	struct usbt *u = t->priv;
 	long long deadline = now_ms() + (timeout_ms > 0 ? timeout_ms : 0);
 	struct usbt_xfer *xf;
-	int polled = 0;
+	int polled = 0, rc;
 
 	if (!n)
 		return 0;
 	for (;;) {
-		if (u->gone || u->failed || !u->h)
+		if (u->gone)
+			return -ENODEV;
+		if (u->failed || !u->h)
 			return -EPIPE;
 		xf = usbt_free_out(u);
 		if (xf)
@@ -226,8 +231,9 @@ static ssize_t usbt_write(struct transport *t, const void *buf, size_t n, int ti
 		n--;	/* end on a short packet (see USBT_PKT_QUANTUM) */
 	memcpy(xf->x->buffer, buf, n);
 	xf->x->length = (int)n;
-	if (usbt_submit(xf) < 0)
-		return -EPIPE;
+	rc = usbt_submit(xf);
+	if (rc < 0)
+		return rc;
 	return (ssize_t)n;
 }
 

@@ -8,8 +8,8 @@
  *
  * Unplug: a transfer that ends with LIBUSB_TRANSFER_NO_DEVICE (or a submit
  * that fails with LIBUSB_ERROR_NO_DEVICE) logs "station unplugged (bus B
- * address A, serial S)" once, and read/write return -EPIPE from then on, as
- * transport.h asks. reopen() then looks the station up again (same serial if
+ * address A, serial S)" once, and read/write return -ENODEV (device gone,
+ * not -EPIPE's end of stream) from then on, as transport.h asks. reopen() then looks the station up again (same serial if
  * one was known or given, else same VID/PID) and returns -ENOENT while it is
  * absent; the link retries with back-off and resumes the transfer.
  * usb_transport_unplugged() tells the two cases (device gone vs. other I/O

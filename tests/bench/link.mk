@@ -21,3 +21,16 @@ $(BENCH_LINK): $(call obj,tests/bench/bench_link.c) $(TEST_HELPER_OBJS) $(ALL_LI
 bench-link: $(BENCH_LINK)
 	@mkdir -p $(BUILDDIR)/bench
 	$(Q)$(BENCH_LINK) $(BUILDDIR)/bench/link.json
+
+# soak (also bench-soak, so make bench runs it): LINK_SOAK_N reconnects
+# (default 500) at random cut points through itest_link_soak, 0 stuck
+# sessions asserted; make test runs the same program with 12.
+BENCHES += soak
+LINK_SOAK_N ?= 500
+.PHONY: soak bench-soak
+## soak: 500 link reconnects at random cut points (line cut, host restart, host timeout), 0 stuck -> $(BUILDDIR)/bench/soak.json
+soak: $(BUILDDIR)/tests/itest_link_soak
+	@mkdir -p $(BUILDDIR)/bench
+	$(Q)LINK_SOAK_N=$(LINK_SOAK_N) LINK_SOAK_JSON=$(BUILDDIR)/bench/soak.json \
+		timeout $$(( $(LINK_SOAK_N) * 10 + 60 )) $(BUILDDIR)/tests/itest_link_soak
+bench-soak: soak

@@ -276,10 +276,11 @@ static void test_unplug_replug(void **state)
 	assert_int_equal(usb_emu_unplug(emu), 0);
 	for (i = 0; i < 50 && (r = t->read(t, buf, sizeof(buf), 100)) == 0; i++)
 		;
-	assert_int_equal(r, -EPIPE);
+	assert_int_equal(r, -ENODEV);
 	assert_int_equal(usb_transport_unplugged(t), 1);
-	assert_int_equal(t->write(t, "x", 1, 100), -EPIPE);
-	printf("checked: unplug -> read -EPIPE after %.0f ms, usb_transport_unplugged=1, write -EPIPE\n",
+	assert_int_equal(t->write(t, "x", 1, 100), -ENODEV);
+	printf("checked: unplug -> read -ENODEV (device gone, not end of stream) after %.0f ms, "
+	       "usb_transport_unplugged=1, write -ENODEV\n",
 	       (now_s() - t0) * 1e3);
 
 	/* reopen fails clearly while the station is away */
@@ -319,13 +320,13 @@ static void test_unplug_replug(void **state)
 			break;
 		got += (size_t)r;
 	}
-	assert_int_equal(r, -EPIPE);
+	assert_int_equal(r, -ENODEV);
 	/* the pull happens after the IN URB that crosses 200000 bytes has
 	 * completed, and one URB carries up to 64 KiB: a loaded machine lets
 	 * the station fill whole URBs, so up to 200000 + 65536 arrive */
 	assert_true(got >= 150000 && got <= 200000 + 65536);
 	assert_int_equal(usb_transport_unplugged(t), 1);
-	printf("checked: cable pulled mid-stream after %zu of %zu bytes (150000..265536) -> -EPIPE\n", got, sizeof(big));
+	printf("checked: cable pulled mid-stream after %zu of %zu bytes (150000..265536) -> -ENODEV\n", got, sizeof(big));
 	assert_int_equal(usb_emu_plug(emu), 0);
 	for (i = 0; i < 100 && (rc = t->reopen(t, &eb)) == -ENOENT; i++)
 		usleep(20000);

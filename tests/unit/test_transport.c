@@ -90,11 +90,42 @@ static void test_tty(void **state)
 	assert_int_equal(t->reopen(t, &eb), 0);
 	assert_int_equal(write(m, "again", 5), 5);
 	assert_int_equal(t->read(t, buf, sizeof(buf), 1000), 5);
-	/* hangup: the master goes away */
+	/* the master goes away: the pty (its node) is gone, an unplug */
 	close(m);
-	assert_int_equal(t->read(t, buf, sizeof(buf), 1000), -EPIPE);
+	assert_int_equal(t->read(t, buf, sizeof(buf), 1000), -ENODEV);
+	assert_string_equal(transport_strerror(-ENODEV), "device gone (unplugged)");
+	printf("checked: pty master closed -> read -ENODEV \"%s\"\n", transport_strerror(-ENODEV));
 	transport_close(t);
 	close(s);
+
+	/* through a symlink (a udev name): the symlink now names another
+	 * device (re-enumerated) -> gone */
+	{
+		char link_path[] = "/tmp/test_transport_XXXXXX", lnk[64];
+		int m2, s2;
+
+		assert_non_null(mkdtemp(link_path));
+		snprintf(lnk, sizeof(lnk), "%s/tty", link_path);
+		assert_int_equal(openpty(&m, &s, name, NULL, NULL), 0);
+		assert_int_equal(symlink(name, lnk), 0);
+		t = transport_tty_open(lnk, 115200, &eb);
+		assert_non_null(t);
+		assert_int_equal(openpty(&m2, &s2, name, NULL, NULL), 0);
+		unlink(lnk);
+		assert_int_equal(symlink(name, lnk), 0);	/* re-enumerated elsewhere */
+		close(m);
+		assert_int_equal(t->read(t, buf, sizeof(buf), 1000), -ENODEV);
+		assert_int_equal(t->reopen(t, &eb), 0);	/* found again at the name */
+		assert_int_equal(write(m2, "hi", 2), 2);
+		assert_int_equal(t->read(t, buf, sizeof(buf), 1000), 2);
+		printf("checked: symlink repointed + old pty closed -> -ENODEV, reopen reaches the new one\n");
+		transport_close(t);
+		close(s);
+		close(m2);
+		close(s2);
+		unlink(lnk);
+		rmdir(link_path);
+	}
 
 	/* a custom rate through TCSETS2/BOTHER */
 	assert_int_equal(openpty(&m, &s, name, NULL, NULL), 0);
