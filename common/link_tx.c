@@ -20,7 +20,8 @@
 #define PROBE_MIN_US         2000
 #define PROBE_MAX_US         250000
 /* Bytes queued for writing beyond which no new frame is built: enough to
- * keep the line busy, small enough that acks and probes are not delayed. */
+ * keep the line busy in few writes (small frames on a lossy line), small
+ * enough that acks and probes are not delayed long (repeats go first). */
 #define OUT_HIGH(l)          (4 * (size_t)(l)->cur_payload + 16384)
 /* A sent frame's buffer is kept for the slot's next frame up to this size. */
 #define SLOT_KEEP_BYTES      8192
@@ -156,7 +157,8 @@ static void resend(struct link *l, struct link_txslot *s, bool lost)
 	s->tries++;
 	s->stamp = ++l->tx_stamp;
 	s->sent_us = link_now_us();
-	s->rto_us = s->rto_us * 2 > RTO_MAX_US ? RTO_MAX_US : s->rto_us * 2;
+	if (lost)
+		s->rto_us = s->rto_us * 2 > RTO_MAX_US ? RTO_MAX_US : s->rto_us * 2;
 	l->st.retransmissions++;
 }
 
@@ -169,13 +171,12 @@ static void retransmit(struct link *l, struct link_txslot *s, bool fast)
 
 /* A window stalled on a lossy line: every frame sent is acked but a few
  * that were lost again and again, and the line idles while each repeat
- * waits a round trip (or a probe) to be known lost. Called from 3/4 full
- * on, so the oldest are usually through before the window stops. Spare copies of those
- * frames, oldest first, while the line would idle, cut the rounds: with
- * a frame loss p, both copies fail with p^2. Only the oldest frames still
- * missing block the window: each of the first SPARE_FRAMES gets one spare
- * copy per loss-driven repeat, the first SPARE_DOUBLE two (all three lost:
- * p^3). */
+ * waits a round trip (or a probe) to be known lost. Spare copies cut the
+ * rounds: with a frame loss p, both copies fail with p^2. Only the oldest
+ * frames still missing block the window: each of the first SPARE_FRAMES
+ * gets one spare copy per loss-driven repeat, the first SPARE_DOUBLE two
+ * (all three lost: p^3). Called from 3/4 full on, so that the oldest are
+ * usually through before the window stops. */
 #define SPARE_FRAMES 32
 #define SPARE_DOUBLE 4
 static void send_spares(struct link *l)
@@ -190,7 +191,7 @@ static void send_spares(struct link *l)
 		if (!s->used || s->sacked)
 			continue;
 		n++;
-		if (!s->spared && now - s->sent_us >= gap) {
+		if (!s->spared && now - s->sent_us >= gap && s->len - FRAME_OVERHEAD <= l->cur_payload) {
 			/* the very oldest block the most: two spares */
 			for (int c = 0; c < (n <= SPARE_DOUBLE ? 2 : 1); c++) {
 				resend(l, s, false);
@@ -354,9 +355,8 @@ void link_send_probe(struct link *l)
 
 /* Every 2 x RTT + 1 ms (2..250 ms) for the tail of a burst. A stalled
  * window sends nothing new that could reveal a lost repeat: from 3/4 full
- * on the
- * repeats go out ahead of any queue, and a probe follows every 1.5 x the
- * line's unqueued RTT (>= 0.5 ms). */
+ * on, a probe follows every 1.5 x the line's unqueued RTT (>= 0.5 ms;
+ * repeats go out ahead of any queue). */
 #define PROBE_STALL_MIN_US 500
 static int64_t probe_interval(const struct link *l)
 {
