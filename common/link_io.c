@@ -125,9 +125,13 @@ void *link_io_main(void *arg)
 			link_fill_window(l);
 		if (l->echo_pending && l->state == LINK_UP) {
 			link_send_ack(l, FRAME_F_ECHO, l->echo_seq);
+			if (link_line_lossy(l))
+				link_send_ack(l, FRAME_F_ECHO, l->echo_seq);
 			l->echo_pending = false;
 		} else if (l->ack_pending && l->state == LINK_UP) {
 			link_send_ack(l, 0, 0);
+			if (link_line_lossy(l))
+				link_send_ack(l, 0, 0);
 		}
 		fd = l->t->fd(l->t);
 		pthread_mutex_unlock(&l->mu);

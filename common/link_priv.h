@@ -195,6 +195,10 @@ void link_parse_frames(struct link *l);
 /* Measures the line's byte error rate every few seconds; logs it (info) and
  * says once per period when the line is unusable (warn). */
 void link_watch_line(struct link *l);
+/* Frames arrive damaged on this line (now or in the last period): pure
+ * ACKs then go twice (they are few and small, and a lost ack or echo
+ * costs the peer a round of its loss recovery). */
+bool link_line_lossy(const struct link *l);
 void link_advance(struct link *l);
 
 #endif

@@ -336,6 +336,11 @@ void link_watch_line(struct link *l)
 	}
 }
 
+bool link_line_lossy(const struct link *l)
+{
+	return l->line_rate > 0 || frame_decoder_stats(l->dec)->damaged > l->watch_damaged;
+}
+
 /* A partial frame that makes no progress for this long is given up. */
 #define STALL_US 500000
 /* SYN, SYNACK and REFUSE carry one HELLO or ERROR message, encoded into
