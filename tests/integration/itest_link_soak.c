@@ -223,8 +223,9 @@ static void test_reconnect_soak(void **state)
 	for (int k = 0; k < CUT_KINDS; k++)
 		printf("checked: %u x %s: %u stuck, slowest back up on both ends in %.2f s (limit %.0f)\n",
 		       done[k], kind_name[k], stuck[k], worst[k], RECONNECT_LIMIT_S);
-	printf("checked: %u reconnects in %.0f s, %u PINGs of up to 60 KB answered in between, "
-	       "station sessions %llu\n", n, now_s() - t_start, s.pings_ok, (unsigned long long)ss.sessions);
+	printf("checked: %u reconnects in %.0f s, station sessions %llu (>= %u); "
+	       "%u PINGs of up to 60 KB answered in between (information)\n", n, now_s() - t_start,
+	       (unsigned long long)ss.sessions, n + 1, s.pings_ok);
 	if ((e = getenv("LINK_SOAK_JSON"))) {	/* make soak's report */
 		FILE *f = fopen(e, "w");
 		assert_non_null(f);
