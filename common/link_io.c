@@ -49,7 +49,7 @@ static void try_reopen(struct link *l)
 	l->reopen_backoff_ms = 0;
 	l->transport_ok = true;
 	frame_decoder_reset(l->dec);
-	l->out_off = l->out_len = 0;
+	link_out_drop(l);
 	if (l->state != LINK_REFUSED)
 		l->state = LINK_CONNECTING;
 	l->last_syn_us = 0;
@@ -90,23 +90,6 @@ static int do_read(struct link *l, int timeout_ms)
 	}
 }
 
-static int do_write(struct link *l)
-{
-	while (link_out_pending(l)) {
-		ssize_t k = l->t->write(l->t, l->out + l->out_off, link_out_pending(l), 0);
-		if (k < 0)
-			return (int)k;
-		if (k == 0)
-			break;
-		l->out_off += (size_t)k;
-		l->st.bytes_sent += (uint64_t)k;
-		l->st.writes++;
-	}
-	if (l->out_off == l->out_len)
-		l->out_off = l->out_len = 0;
-	return 0;
-}
-
 void *link_io_main(void *arg)
 {
 	struct link *l = arg;
@@ -142,14 +125,18 @@ void *link_io_main(void *arg)
 			link_fill_window(l);
 		if (l->echo_pending && l->state == LINK_UP) {
 			link_send_ack(l, FRAME_F_ECHO, l->echo_seq);
+			if (link_line_lossy(l))
+				link_send_ack(l, FRAME_F_ECHO, l->echo_seq);
 			l->echo_pending = false;
 		} else if (l->ack_pending && l->state == LINK_UP) {
 			link_send_ack(l, 0, 0);
+			if (link_line_lossy(l))
+				link_send_ack(l, 0, 0);
 		}
 		fd = l->t->fd(l->t);
 		pthread_mutex_unlock(&l->mu);
 
-		rc = do_write(l);
+		rc = link_out_write(l);
 		timeout_ms = (int)((wait_us + 999) / 1000);
 		if (fd >= 0) {
 			pf[nf++] = (struct pollfd){ .fd = fd, .events = POLLIN | (link_out_pending(l) ? POLLOUT : 0) };
@@ -160,7 +147,7 @@ void *link_io_main(void *arg)
 				if (pf[0].revents & (POLLIN | POLLHUP | POLLERR))
 					rc = do_read(l, 0);
 				if (rc == 0 && (pf[0].revents & POLLOUT))
-					rc = do_write(l);
+					rc = link_out_write(l);
 			}
 		} else if (rc == 0) {
 			pf[0] = (struct pollfd){ .fd = l->wake_fd, .events = POLLIN };
@@ -176,9 +163,9 @@ void *link_io_main(void *arg)
 			link_advance(l);
 		if (rc < 0 && !l->stop) {
 			char why[96];
-			snprintf(why, sizeof(why), "transport: %s", strerror(-rc));
+			snprintf(why, sizeof(why), "transport: %s", transport_strerror(rc));
 			link_session_lost(l, true, why);
-			log_info("link %s: transport error (%s)%s", transport_name(l->t), strerror(-rc),
+			log_info("link %s: transport error (%s)%s", transport_name(l->t), transport_strerror(rc),
 				 l->t->reopen ? ", reopening" : ", cannot reopen");
 		}
 	}

@@ -136,6 +136,8 @@ void link_reset_window(struct link *l)
 	}
 	l->tx_base = l->tx_next = 0;
 	l->tx_bytes = 0;
+	l->win_full_since = 0;
+	l->win_filling = false;
 	l->rx_next = 0;
 	l->rx_held_bytes = 0;
 	l->asm_len = 0;
@@ -196,7 +198,7 @@ void link_session_end(struct link *l, bool to_down, const char *why, enum log_le
 	}
 	link_reset_window(l);
 	link_fail_pending_locked(l, -ECONNRESET);
-	l->out_off = l->out_len = 0;
+	link_out_drop(l);	/* but the rest of a frame half written */
 	if (to_down) {
 		l->transport_ok = false;
 		l->state = LINK_DOWN;
