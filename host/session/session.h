@@ -267,11 +267,19 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
  * that are not collinear on the texture, or scan metadata (then the metric
  * cylinder alone maps the model). */
 int session_fit(struct session *s, struct errbuf *eb);
-/* Re-solves after marks moved, keeping the last fit's placement, shape and
- * template parameters: the free-form deformation is back-substituted from
- * its factorisation (when the marked vertex set is unchanged) and the
- * texture re-mapped. This is the GUI's per-frame path. Without a previous
- * fit it is session_fit without templates. */
+/* Re-solves after any edit (a mark moved, added or deleted, a template
+ * parameter set), keeping only the last fit's placement and shape: the
+ * free-form deformation is re-solved on them (back-substituted from its
+ * factorisation when the marked vertex set is unchanged), the templates are
+ * re-fitted to the current marks with the current overrides on that mesh,
+ * and the texture re-mapped. So the result reflects the current state, as
+ * session_fit would with placement and shape frozen: with the marks and
+ * overrides of the last fit it is exactly session_fit's result. The
+ * templates' regions and weights are measured once per placement and shape
+ * (on the placed and shaped model, whose template change is added to the
+ * free-form result), which keeps this the GUI's per-edit path (make
+ * bench-fit-time: re-solve <= 16 ms on the ICT head). Without a previous
+ * fit it is session_fit. */
 int session_remap(struct session *s, struct errbuf *eb);
 
 /* Where the metric cylinder of the scan metadata puts the model's 68

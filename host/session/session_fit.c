@@ -28,7 +28,23 @@ struct session_fitcache {
 	int have_base;
 	struct mesh base;		/* after placement and shape */
 	struct project proj;
+	/* the templates' deformation, built on base (so a remap, which keeps
+	 * base, reuses it): the organs' rest parameters fitted to base, their
+	 * regions and weights, and a scratch copy of base to apply into */
+	struct deform *tdef;
+	struct template_organ_params trest[TEMPLATE_ORGANS];
+	uint32_t ntrest;
+	struct mesh tscratch;
 };
+
+/* Forgets the templates' deformation (base changed). */
+static void fitcache_drop_templates(struct session_fitcache *fc)
+{
+	deform_free(fc->tdef);
+	fc->tdef = NULL;
+	fc->ntrest = 0;
+	mesh_free(&fc->tscratch);
+}
 
 void session_fitcache_free(struct session_fitcache *fc)
 {
@@ -37,6 +53,7 @@ void session_fitcache_free(struct session_fitcache *fc)
 	freeform_free(fc->ff);
 	fit_shape_free(&fc->shape);
 	mesh_free(&fc->base);
+	fitcache_drop_templates(fc);
 	free(fc);
 }
 
@@ -354,25 +371,87 @@ static void fit_rest_organs(const struct session *s, struct fit_ctx *c)
 	}
 }
 
+/* The templates' deformation on fc->base: rest parameters of every organ
+ * fitted to base, regions and weights measured on it (geodesics: the costly
+ * part, done once per placement and shape, not per remap). */
+static int fitcache_templates(const struct session *s, struct session_fitcache *fc,
+			      struct errbuf *eb)
+{
+	static const enum template_organ organs[] = { TEMPLATE_MOUTH, TEMPLATE_EYE_RIGHT,
+						      TEMPLATE_EYE_LEFT };
+	struct errbuf e2;
+	int rc;
+
+	if (fc->tdef)
+		return 0;
+	if (!fc->have_base)
+		return errbuf_set(eb, -EINVAL, "templates: no placed model to deform");
+	fc->ntrest = 0;
+	for (size_t i = 0; i < sizeof(organs) / sizeof(organs[0]); i++) {
+		struct template_organ_params *tp = &fc->trest[fc->ntrest];
+		template_init(tp, organs[i], organs[i] == TEMPLATE_MOUTH && s->annot.mouth_closed);
+		if (!template_fit_organ(tp, &fc->base, &s->annot, &e2))
+			fc->ntrest++;
+	}
+	if (!fc->ntrest)
+		return 0;
+	fc->tdef = deform_new(&fc->base, &s->annot, fc->trest, fc->ntrest, 0, eb);
+	if (!fc->tdef)
+		return -errno;
+	/* contours keep their rest offsets from the fitted rest curves: the rest
+	 * parameters reproduce the model, and on real meshes (whose contours
+	 * are not exactly parabolas) snapping them on could fold triangles */
+	rc = deform_set_snap(fc->tdef, 0);
+	if (!rc && mesh_copy(&fc->tscratch, &fc->base))
+		rc = errbuf_set(eb, -ENOMEM, "templates: out of memory");
+	if (rc)
+		fitcache_drop_templates(fc);
+	return rc;
+}
+
+/* c->out = c->work with each organ's template change applied. The change
+ * of every parameter from the organ's rest (fitted to c->work) is carried
+ * over to the same organ's rest on base, deformed there, and the resulting
+ * displacement added to c->work: contour vertices follow the parameter
+ * change (snap 0) and the region around them the falloff. */
 static int fit_deform(const struct session *s, struct fit_ctx *c, struct errbuf *eb)
 {
-	struct deform *d;
+	struct session_fitcache *fc = s->cache;
 	int rc = mesh_copy(&c->out, &c->work);
 
 	if (rc)
 		return errbuf_set(eb, rc, "out of memory for the fitted mesh");
 	if (!c->norgans)
 		return 0;
-	d = deform_new(&c->work, &s->annot, c->rest, c->norgans, 0, eb);
-	if (!d)
-		return -errno;
-	/* contours keep their rest offsets from the fitted rest curves: the rest
-	 * parameters reproduce the model, and on real meshes (whose contours
-	 * are not exactly parabolas) snapping them on could fold triangles */
-	rc = deform_set_snap(d, 0);
-	for (uint32_t k = 0; !rc && k < c->norgans; k++)
-		rc = deform_apply(d, k, &c->cur[k], &c->out, NULL, NULL, eb);
-	deform_free(d);
+	if (!fc)
+		return errbuf_set(eb, -ENOMEM, "templates: out of memory");
+	rc = fitcache_templates(s, fc, eb);
+	for (uint32_t k = 0; !rc && k < c->norgans; k++) {
+		const struct template_organ_params *rw = &c->rest[k], *cw = &c->cur[k];
+		struct template_organ_params p;
+		const uint32_t *moved;
+		uint32_t nmoved, j;
+
+		for (j = 0; j < fc->ntrest && fc->trest[j].organ != rw->organ; j++)
+			;
+		if (j == fc->ntrest || fc->trest[j].ncurves != rw->ncurves)
+			continue;	/* no template on base: left as it is */
+		p = fc->trest[j];
+		for (uint32_t q = 0; q < p.ncurves; q++) {
+			p.curves[q].w_rel += cw->curves[q].w_rel - rw->curves[q].w_rel;
+			p.curves[q].h_rel += cw->curves[q].h_rel - rw->curves[q].h_rel;
+		}
+		p.frame.L *= rw->frame.L > 0 ? cw->frame.L / rw->frame.L : 1;
+		rc = deform_apply(fc->tdef, j, &p, &fc->tscratch, &moved, &nmoved, eb);
+		for (uint32_t i = 0; !rc && i < nmoved; i++) {
+			size_t o = 3 * (size_t)moved[i];
+			for (int q = 0; q < 3; q++) {
+				c->out.pos[o + q] = c->work.pos[o + q] +
+					(fc->tscratch.pos[o + q] - fc->base.pos[o + q]);
+				fc->tscratch.pos[o + q] = fc->base.pos[o + q];
+			}
+		}
+	}
 	return rc;
 }
 
@@ -886,13 +965,14 @@ static int session_fit_mode(struct session *s, int full, struct errbuf *eb)
 					 &rep[SESSION_STAGE_SHAPE], eb);
 		if (!rc) {
 			mesh_free(&fc->base);
+			fitcache_drop_templates(fc);
 			fc->have_base = !mesh_copy(&fc->base, &c.work);
 			fc->proj = c.p_fit;
 		}
 	}
 	if (!rc && (mask & (1u << SESSION_STAGE_DEFORM)))
 		rc = stage_deform(s, &c, &c.p_fit, &rep[SESSION_STAGE_DEFORM], eb);
-	if (!rc && full && (mask & (1u << SESSION_STAGE_TEMPLATES)))
+	if (!rc && (mask & (1u << SESSION_STAGE_TEMPLATES)))
 		rc = stage_templates(s, &c, &c.p_fit, &rep[SESSION_STAGE_TEMPLATES], eb);
 	else if (!rc)
 		rc = mesh_copy(&c.out, &c.work);

@@ -214,6 +214,86 @@ static void test_stage_organs(void **state)
 	session_free(s);
 }
 
+/* Largest distance (model units) between two meshes' positions, and where. */
+static double mesh_maxdiff(const struct mesh *a, const float *b, uint32_t *at)
+{
+	double mx = 0;
+
+	for (uint32_t v = 0; v < a->nverts; v++) {
+		double d2 = 0;
+		for (int k = 0; k < 3; k++) {
+			double d = a->pos[3 * v + k] - b[3 * v + k];
+			d2 += d * d;
+		}
+		if (d2 > mx * mx) {
+			mx = sqrt(d2);
+			if (at)
+				*at = v;
+		}
+	}
+	return mx;
+}
+
+/* session.h: the remapped result reflects the current state, templates
+ * included. A template override set after a fit shows at the next remap
+ * exactly as a full fit of the same state shows it, and it stays when an
+ * unrelated mark moves (remap re-fits the templates on the re-solved mesh). */
+static void test_remap_keeps_templates(void **state)
+{
+	struct session *s = make_session();
+	struct errbuf eb = { "" };
+	size_t sz = s->model.nverts * 3 * sizeof(float);
+	float *fit_plain = malloc(sz), *fit_over = malloc(sz), *remap_over = malloc(sz);
+	uint32_t lip = s->annot.landmarks[57], at = 0;
+	double d_fit, d_remap, d_same, d_keep;
+	int k = 0, ran;
+
+	(void)state;
+	assert_non_null(fit_plain);
+	assert_non_null(fit_over);
+	assert_non_null(remap_over);
+	assert_int_equal(session_fit(s, &eb), 0);
+	memcpy(fit_plain, s->result.mesh.pos, sz);
+
+	/* the override, then a remap (the GUI's path) and a full fit */
+	assert_int_equal(session_set_tparam(s, "mouth_lower", "w_rel", -0.3, &eb), 0);
+	assert_int_equal(session_remap(s, &eb), 0);
+	ran = s->result.stage[SESSION_STAGE_TEMPLATES].ran;
+	memcpy(remap_over, s->result.mesh.pos, sz);
+	assert_int_equal(session_fit(s, &eb), 0);
+	memcpy(fit_over, s->result.mesh.pos, sz);
+	d_fit = fabs(fit_over[3 * lip + 1] - fit_plain[3 * lip + 1]);
+	d_remap = fabs(remap_over[3 * lip + 1] - fit_plain[3 * lip + 1]);
+	d_same = mesh_maxdiff(&s->result.mesh, remap_over, &at);
+	printf("checked: mouth_lower.w_rel -0.3 after a fit: the lower lip moves %.4f units by "
+	       "remap, %.4f by a full fit (> 0.01 both); remap and fit meshes differ by at most "
+	       "%.2g units (vertex %u; < 1e-3)\n", d_remap, d_fit, d_same, at);
+	printf("checked: the remap's templates stage ran: %d\n", ran);
+	assert_true(ran);
+	assert_true(d_fit > 0.01);
+	assert_true(d_remap > 0.01);
+	assert_true(d_same < 1e-3);
+
+	/* an unrelated mark (nose tip) moves: the override's deformation stays */
+	while (s->st.corr[k].vertex != s->annot.landmarks[30])
+		k++;
+	assert_int_equal(session_corr_move(s, s->st.corr[k].id, s->st.corr[k].x + 2,
+					   s->st.corr[k].y, &eb), 0);
+	assert_int_equal(session_remap(s, &eb), 0);
+	memcpy(remap_over, s->result.mesh.pos, sz);
+	assert_int_equal(session_set_tparam(s, "mouth_lower", "w_rel", NAN, &eb), 0);
+	assert_int_equal(session_remap(s, &eb), 0);
+	d_keep = fabs(remap_over[3 * lip + 1] - s->result.mesh.pos[3 * lip + 1]);
+	printf("checked: nose tip moved 2 px and remapped: the override still moves the lower lip "
+	       "%.4f units against the same state without it (the fit's %.4f, within 10%%)\n",
+	       d_keep, d_fit);
+	assert_true(fabs(d_keep - d_fit) < 0.1 * d_fit);
+	free(fit_plain);
+	free(fit_over);
+	free(remap_over);
+	session_free(s);
+}
+
 static void test_metric_fallback(void **state)
 {
 	struct session *s = make_session();
@@ -243,6 +323,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_fit_remap_undo),
 		cmocka_unit_test(test_stage_organs),
+		cmocka_unit_test(test_remap_keeps_templates),
 		cmocka_unit_test(test_metric_fallback),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
