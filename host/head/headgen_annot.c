@@ -6,6 +6,16 @@
 
 #include "host/head/headgen_priv.h"
 
+/* The jaw rays' forward reach relative to the face's, beside the ears and
+ * at the chin. Side: the Multi-PIE jaw line follows the face's outline to
+ * in front of the ears, as the ICT-FaceKit head's 68 indices place it
+ * (landmark 0 about 5 cm behind the outer eye corner, 56 degrees round
+ * from the front); the earlier rule's default landmark 0 sat on the cheek,
+ * 2.5 cm behind it. Chin: its lowest front point, where the earlier rule
+ * put it. */
+#define JAW_REACH_SIDE 0.45f
+#define JAW_REACH_CHIN 0.93f
+
 uint32_t headgen_vertex_at(const struct headgen_gen *g, int row, int col)
 {
 	return g->map[row * g->nc + col];
@@ -44,6 +54,41 @@ static uint32_t nearest_front(const struct mesh *m, const float *nrm, float x, f
 		}
 	}
 	return best;
+}
+
+/* The vertex nearest to point q. */
+static uint32_t nearest_vertex(const struct mesh *m, const float q[3])
+{
+	uint32_t best = 0;
+	float bd = INFINITY;
+
+	for (uint32_t v = 0; v < m->nverts; v++) {
+		const float *p = m->pos + 3 * v;
+		float d = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
+			  (p[2] - q[2]) * (p[2] - q[2]);
+
+		if (d < bd) {
+			bd = d;
+			best = v;
+		}
+	}
+	return best;
+}
+
+/* The vertex nearest to where the ray from (0, y, the head's centre depth)
+ * along (dx, dy, dz) leaves the head's surface. */
+static uint32_t surface_cast(const struct mesh *m, const struct headgen_layout *L, float dx, float y,
+			 float dy, float dz)
+{
+	float o[3] = { 0, y, L->centre[2] }, d[3] = { dx, dy, dz }, hit[3], r;
+	float n = sqrtf(dx * dx + dy * dy + dz * dz);
+
+	for (int q = 0; q < 3; q++)
+		d[q] /= n;
+	r = headgen_cast(L, o, d);
+	for (int q = 0; q < 3; q++)
+		hit[q] = o[q] + r * d[q];
+	return nearest_vertex(m, hit);
 }
 
 static int set_loop(struct annotations *a, enum annot_curve c, const uint32_t *v, int n)
@@ -212,12 +257,21 @@ int headgen_annotate(const struct headgen_gen *g, const struct mesh *m, struct a
 		lm[66] = buf[(n - 1) / 2];
 		lm[67] = buf[n - 1 - (n - 1) / 4];
 	}
-	/* jaw line 0..16, right ear level -> chin -> left */
+	/* jaw line 0..16, right ear level -> chin -> left: the outline ellipse
+	 * seen from the front (x, y of each point) is cast onto the surface along
+	 * a ray from the ellipse's centre at the head's centre depth (z gets the
+	 * forward reach of the face, from JAW_REACH_SIDE of it at ear level to
+	 * JAW_REACH_CHIN at the chin), and
+	 * the vertex nearest to the hit is the landmark. (The front-facing vertex
+	 * nearest to (x, y) was ill-defined on the steep sides of the face and
+	 * under the chin: a 4 % wider face moved landmark 0 by 46 mm, from the
+	 * cheek to beside the ear.) */
 	for (int k = 0; k <= 16; k++) {
 		float t = (float)M_PI * (float)k / 16.0f, y0 = L->eye_y - 1.0f;
 		float X = g->p->face_width / 2 - 0.4f, Y = y0 - L->chin_y - 0.1f;
-
-		lm[k] = nearest_front(m, nrm, -X * cosf(t) * (1 - 0.25f * sinf(t)), y0 - Y * sinf(t), 0.05f);
+		float zr = (L->eye_z - L->centre[2]) *
+			   (JAW_REACH_SIDE + (JAW_REACH_CHIN - JAW_REACH_SIDE) * sinf(t));
+		lm[k] = surface_cast(m, L, -X * cosf(t) * (1 - 0.25f * sinf(t)), y0, -Y * sinf(t), zr);
 	}
 	/* brows 17..21 (right, outer -> inner), 22..26 (left, inner -> outer) */
 	for (int k = 0; k < 5; k++) {
@@ -225,8 +279,8 @@ int headgen_annotate(const struct headgen_gen *g, const struct mesh *m, struct a
 		float x = L->eye_x + L->eye_hw + 0.5f - t * (2 * L->eye_hw + 0.5f);
 		float y = L->brow_y - 0.35f + 0.45f * sinf((float)M_PI * (0.2f + 0.7f * t));
 
-		lm[17 + k] = nearest_front(m, nrm, -x, y, 0.2f);
-		lm[26 - k] = nearest_front(m, nrm, x, y, 0.2f);
+		lm[17 + k] = surface_cast(m, L, -x, y, 0.0f, L->eye_z - L->centre[2]);
+		lm[26 - k] = surface_cast(m, L, x, y, 0.0f, L->eye_z - L->centre[2]);
 	}
 	/* nose bridge 27..30 on the middle column, tip = most forward */
 	{

@@ -273,6 +273,73 @@ static void test_parametric(void **state)
 	assert_null(m.pos);
 }
 
+/* The landmarks are well-defined: a small change of a proportion moves each
+ * by little. On the steep sides of the face and the temples, the nearest
+ * front-facing vertex to a fixed (x, y) jumped: a 4 % wider face moved
+ * landmark 0 by 46 mm (cheek -> beside the ear), a 4 % narrower head the
+ * outer brow ends by 22 mm. Bound per landmark: the 4 % of the proportion
+ * plus the longest mesh edge at the landmark's vertex (it may step to a
+ * neighbouring vertex, no farther). */
+static void test_landmarks_continuous(void **state)
+{
+	static const char *names[] = { "face_width", "head_width", "head_depth", "jaw_width" };
+	struct head *h = *state;
+	double edge[ANNOT_LANDMARKS] = { 0 }, worst = 0, worst_bound = 0;
+	int worst_lm = -1, over = 0;
+	const char *worst_p = "";
+
+	for (size_t t = 0; t < h->m.ntris; t++)
+		for (int e = 0; e < 3; e++) {
+			uint32_t u = h->m.tris[3 * t + e], v = h->m.tris[3 * t + (e + 1) % 3];
+			const float *pu = &h->m.pos[3 * u], *pv = &h->m.pos[3 * v];
+			double len = 10 * sqrt((pu[0] - pv[0]) * (pu[0] - pv[0]) + (pu[1] - pv[1]) *
+					       (pu[1] - pv[1]) + (pu[2] - pv[2]) * (pu[2] - pv[2]));
+			for (int l = 0; l < ANNOT_LANDMARKS; l++)
+				if ((h->a.landmarks[l] == u || h->a.landmarks[l] == v) && len > edge[l])
+					edge[l] = len;
+		}
+	for (size_t q = 0; q < sizeof(names) / sizeof(names[0]); q++) {
+		int k = -1;
+		for (int i = 0; i < HEADGEN_NPARAMS; i++)
+			if (!strcmp(headgen_param_table[i].name, names[q]))
+				k = i;
+		assert_true(k >= 0);
+		for (int sgn = -1; sgn <= 1; sgn += 2) {
+			struct headgen_params p;
+			struct mesh m;
+			struct annotations a;
+			struct errbuf eb;
+			double change;
+
+			headgen_params_default(&p);
+			change = 10 * 0.04 * *headgen_param_ref(&p, k);	/* mm */
+			*headgen_param_ref(&p, k) *= 1 + 0.04f * sgn;
+			assert_int_equal(headgen_build(&p, &m, &a, &eb), 0);
+			for (int l = 0; l < ANNOT_LANDMARKS; l++) {
+				const float *u = &h->m.pos[3 * h->a.landmarks[l]];
+				const float *v = &m.pos[3 * a.landmarks[l]];
+				double d = 10 * sqrt((u[0] - v[0]) * (u[0] - v[0]) + (u[1] - v[1]) *
+						     (u[1] - v[1]) + (u[2] - v[2]) * (u[2] - v[2]));
+				if (d > change + edge[l])
+					over++;
+				if (d - change - edge[l] > worst - worst_bound || worst_lm < 0) {
+					worst = d;
+					worst_bound = change + edge[l];
+					worst_lm = l;
+					worst_p = names[q];
+				}
+			}
+			mesh_free(&m);
+			annot_free(&a);
+		}
+	}
+	printf("checked: face, head and jaw width, head depth +-4 %%: %d landmark moves beyond "
+	       "4 %% of the proportion + the longest edge at the landmark (want 0); closest to "
+	       "its bound: landmark %d, %s, %.1f mm (bound %.1f mm)\n", over, worst_lm, worst_p,
+	       worst, worst_bound);
+	assert_int_equal(over, 0);
+}
+
 /* Open boundary edges and repeated directed edges of a mesh. */
 static void edge_stats(const struct mesh *m, size_t *nbound, size_t *dup)
 {
@@ -381,6 +448,7 @@ int main(void)
 		cmocka_unit_test(test_density),
 		cmocka_unit_test(test_annotations),
 		cmocka_unit_test(test_parametric),
+		cmocka_unit_test(test_landmarks_continuous),
 		cmocka_unit_test(test_extremes),
 		cmocka_unit_test(test_preview),
 	};
