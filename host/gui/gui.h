@@ -16,6 +16,8 @@
 #include "common/errbuf.h"
 #include "host/render/render.h"
 #include "host/session/session.h"
+#include "host/gui/station_worker.h"
+#include "host/station/station_client.h"
 
 #ifndef GUI_APP_ID	/* defined once, in host/gui/gui.mk (GUI_ID) */
 #error "GUI_APP_ID comes from host/gui/gui.mk"
@@ -68,6 +70,28 @@ struct gui_panel {
 	int updating;			/* set while the panel follows the state */
 };
 
+#define GUI_STATIONS_MAX 32
+
+/* The "From a station" panel (station_panel.c); its jobs run in worker. */
+struct gui_station {
+	GtkWidget *box, *list, *status, *refresh, *scan, *download, *progress, *cancel;
+	GtkStringList *names;		/* one line per station found */
+	struct station_worker *worker;
+	struct station_where where[GUI_STATIONS_MAX];
+	bool ok[GUI_STATIONS_MAX];	/* it answered when listed */
+	int n;
+	const char *ports[STATION_WORKER_PORTS_MAX];	/* --port, $SCANFIT_PORT */
+	int nports;
+	char scan_dir[STATION_WORKER_PATH_MAX];		/* where downloads go */
+	enum station_job_kind job;	/* the running or last job */
+	int waiting;			/* the station waits for the operator */
+	char op[16];
+	uint64_t done, total;		/* the last progress */
+	int last_rc;
+	char last_text[512];
+	char last_path[STATION_WORKER_FILE_MAX];	/* the last verified download */
+};
+
 struct gui {
 	GtkApplication *app;
 	GtkWindow *win;
@@ -79,6 +103,7 @@ struct gui {
 	struct gui_texview tv;
 	struct gui_modelview mv;
 	struct gui_panel panel;
+	struct gui_station station;
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
 	int test_io;			/* --test-stdio: commands in, events out */
 	int ready_sent;
@@ -141,6 +166,19 @@ void panel_update(struct gui *g);
  * "assoc-pairwise", "assoc-sides", "stage-NAME", "view-front",
  * "view-three-quarter", "view-profile"), or NULL. */
 GtkWidget *panel_widget(struct gui *g, const char *name);
+
+/* station_panel.c */
+GtkWidget *station_panel_new(struct gui *g);
+/* Looks for stations again (in the worker; the list fills as they answer). */
+void station_panel_refresh(struct gui *g);
+/* Cancels a running job and waits for its thread (after the main loop). */
+void station_panel_free(struct gui *g);
+/* "station-list", "station-refresh", "station-scan", "station-download",
+ * "station-cancel", or NULL. */
+GtkWidget *station_panel_widget(struct gui *g, const char *name);
+/* Adds "station": {...} (stations, busy, progress, last download) to o. */
+struct cJSON;
+void station_panel_dump(struct gui *g, struct cJSON *o);
 
 /* gui_test.c: the test hook and the state dump. */
 /* Writes the session JSON + view state to path (atomically). 0 or -errno. */

@@ -13,7 +13,7 @@
 static const char gui_usage[] =
 	"SYNOPSIS\n"
 	"    scanfit-gtk [--model M [--annotations A]] [--texture T [--meta F]]\n"
-	"                [--session S] [--test-stdio]\n\n"
+	"                [--session S] [--port PATH]... [--scan-dir DIR] [--test-stdio]\n\n"
 	"    The fitting application: mark feature points on the scan's texture and\n"
 	"    on the model, watch the texture mapping follow, fit, save the session.\n"
 	"    -m, --model M        model file (OBJ, PLY, glTF, FBX, thesis .txt); default:\n"
@@ -23,6 +23,12 @@ static const char gui_usage[] =
 	"        --meta F         scan metadata JSON; default: found beside T as\n"
 	"                         'scanfit fit' does (T.json, scan.json)\n"
 	"    -s, --session S      open a saved session (scanfit fit --out writes one)\n"
+	"    -p, --port PATH      a station's serial port for \"From a station\" (repeat\n"
+	"                         for several; default $SCANFIT_PORT); stations on\n"
+	"                         USB are found by themselves\n"
+	"        --scan-dir DIR   where scans downloaded from a station are written\n"
+	"                         (ID.ppm + ID.json, private to the user); default\n"
+	"                         $XDG_DATA_HOME/scanfit/scans\n"
 	"        --test-stdio     test hook: commands on stdin, one event line per\n"
 	"                         window, frame and session change on stdout\n"
 	"                         (host/gui/TESTING.md)\n"
@@ -33,6 +39,12 @@ static const char gui_usage[] =
 	"    correspondence follows); drag elsewhere or middle drag: pan; wheel or\n"
 	"    + and -: zoom about the pointer; 1: 100 %%; 0: fit; Delete: remove the\n"
 	"    selected point.\n"
+	"FROM A STATION\n"
+	"    the stations found and their state; Scan starts a scan (a station that\n"
+	"    needs the operator's confirmation waits for its scan button, and the\n"
+	"    panel says so), downloads it with its metadata and opens it; Download\n"
+	"    newest fetches the station's newest stored scan; Cancel aborts the scan\n"
+	"    or stops the download (its verified part is kept to resume).\n"
 	"3D VIEW\n"
 	"    click: pick the vertex under the pointer; drag: orbit; wheel: zoom.\n"
 	"KEYS\n"
@@ -46,7 +58,9 @@ static const char gui_usage[] =
 	"                            view state\n";
 
 struct gui_opts {
-	const char *model, *annot, *texture, *meta, *session;
+	const char *model, *annot, *texture, *meta, *session, *scan_dir;
+	const char *ports[STATION_WORKER_PORTS_MAX];
+	int nports;
 };
 
 static struct gui_opts gopts;
@@ -342,6 +356,22 @@ void gui_fit(struct gui *g)
 	gui_test_event(g, "fit 0");
 }
 
+/* The stations to ask and where their scans go (options, environment). */
+static void gui_station_setup(struct gui *g)
+{
+	struct gui_station *st = &g->station;
+	const char *env = getenv(STATION_PORT_ENV);
+
+	for (int i = 0; i < gopts.nports; i++)
+		st->ports[st->nports++] = gopts.ports[i];
+	if (!gopts.nports && env && *env)
+		st->ports[st->nports++] = env;
+	if (gopts.scan_dir)
+		snprintf(st->scan_dir, sizeof(st->scan_dir), "%s", gopts.scan_dir);
+	else
+		snprintf(st->scan_dir, sizeof(st->scan_dir), "%s/scanfit/scans", g_get_user_data_dir());
+}
+
 static const char gui_css[] =
 	".error { background: #b00020; color: white; padding: 4px; }\n"
 	".banner { padding: 4px; }\n"
@@ -401,6 +431,7 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	gtk_window_set_child(g->win, root);
 
 	g_signal_connect(win, "close-request", G_CALLBACK(gui_close_request), g);
+	gui_station_setup(g);
 	gui_actions_install(g);
 	gui_test_start(g);
 
@@ -415,6 +446,7 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	}
 	gui_title(g);
 	gtk_window_present(g->win);
+	station_panel_refresh(g);
 }
 
 static int gui_parse(int argc, char **argv, struct gui *g)
@@ -425,6 +457,8 @@ static int gui_parse(int argc, char **argv, struct gui *g)
 		{ "texture", required_argument, NULL, 't' },
 		{ "meta", required_argument, NULL, 'M' },
 		{ "session", required_argument, NULL, 's' },
+		{ "port", required_argument, NULL, 'p' },
+		{ "scan-dir", required_argument, NULL, 'D' },
 		{ "test-stdio", no_argument, NULL, 'T' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
@@ -432,13 +466,21 @@ static int gui_parse(int argc, char **argv, struct gui *g)
 	};
 	int c;
 
-	while ((c = getopt_long(argc, argv, "m:a:t:s:h", opts, NULL)) != -1) {
+	while ((c = getopt_long(argc, argv, "m:a:t:s:p:h", opts, NULL)) != -1) {
 		switch (c) {
 		case 'm': gopts.model = optarg; break;
 		case 'a': gopts.annot = optarg; break;
 		case 't': gopts.texture = optarg; break;
 		case 'M': gopts.meta = optarg; break;
 		case 's': gopts.session = optarg; break;
+		case 'p':
+			if (gopts.nports == STATION_WORKER_PORTS_MAX) {
+				fprintf(stderr, "scanfit-gtk: at most %d --port\n", STATION_WORKER_PORTS_MAX);
+				return 2;
+			}
+			gopts.ports[gopts.nports++] = optarg;
+			break;
+		case 'D': gopts.scan_dir = optarg; break;
 		case 'T': g->test_io = 1; break;
 		case 'h': fputs(gui_usage, stdout); return 1;
 		case 'V': printf("scanfit-gtk %s\n", HOST_VERSION); return 1;
@@ -488,6 +530,7 @@ int main(int argc, char **argv)
 	g.app = gtk_application_new(GUI_APP_ID, G_APPLICATION_NON_UNIQUE);
 	g_signal_connect(g.app, "activate", G_CALLBACK(gui_activate), &g);
 	rc = g_application_run(G_APPLICATION(g.app), 1, args);
+	station_panel_free(&g);	/* a scan still running is aborted */
 	g_object_unref(g.app);
 	if (g.test_in)
 		g_io_channel_unref(g.test_in);

@@ -97,6 +97,7 @@ static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
 	cJSON_AddNumberToObject(a, "frames", g->mv.frames);
 	cJSON_AddStringToObject(a, "gl_renderer", g->mv.gl_renderer);
 	dump_rect(g, a, "rect", g->mv.area);
+	station_panel_dump(g, o);
 	return o;
 }
 

@@ -112,6 +112,7 @@ GtkWidget *panel_new(struct gui *g)
 	gtk_widget_set_margin_start(box, 8);
 	gtk_widget_set_margin_end(box, 8);
 	gtk_widget_set_margin_top(box, 4);
+	gtk_box_append(GTK_BOX(box), station_panel_new(g));
 
 	gtk_box_append(GTK_BOX(box), panel_heading("Association"));
 	p->assoc_pairwise = gtk_check_button_new_with_label("Pairwise (a point, then its vertex)");
@@ -252,5 +253,5 @@ GtkWidget *panel_widget(struct gui *g, const char *name)
 		if (!strncmp(name, "stage-", 6) &&
 		    !strcmp(name + 6, session_stage_name((enum session_stage)k)))
 			return p->stage[k];
-	return NULL;
+	return station_panel_widget(g, name);
 }
