@@ -75,10 +75,11 @@ struct gui_panel {
 /* The "From a station" panel (station_panel.c); its jobs run in worker. */
 struct gui_station {
 	GtkWidget *box, *list, *status, *refresh, *scan, *download, *progress, *cancel;
-	GtkStringList *names;		/* one line per station found */
+	GtkStringList *names;		/* where each station found is ("serial PATH") */
 	struct station_worker *worker;
 	struct station_where where[GUI_STATIONS_MAX];
 	bool ok[GUI_STATIONS_MAX];	/* it answered when listed */
+	char text[GUI_STATIONS_MAX][512];	/* its status line then */
 	int n;
 	const char *ports[STATION_WORKER_PORTS_MAX];	/* --port, $SCANFIT_PORT */
 	int nports;

@@ -41,8 +41,9 @@ static void station_on_event(const struct station_event *ev, void *ctx)
 		if (st->n < GUI_STATIONS_MAX) {
 			st->where[st->n] = ev->where;
 			st->ok[st->n] = ev->found_ok;
-			gtk_string_list_append(st->names, ev->text);
+			g_strlcpy(st->text[st->n], ev->text, sizeof(st->text[0]));
 			st->n++;
+			gtk_string_list_append(st->names, ev->name);
 		}
 		gui_test_event(g, "station found %d %s", st->n, ev->text);
 		break;
@@ -95,6 +96,8 @@ static void station_on_event(const struct station_event *ev, void *ctx)
 		station_say(g, ev->text);
 		if (st->job == STATION_JOB_LIST) {
 			gtk_drop_down_set_selected(GTK_DROP_DOWN(st->list), 0);
+			if (st->n)
+				station_say(g, st->text[0]);
 			gui_test_event(g, "station listed %d", st->n);
 		} else {
 			gtk_progress_bar_set_text(GTK_PROGRESS_BAR(st->progress),
@@ -176,11 +179,50 @@ static void on_cancel(GtkButton *b, gpointer data)
 	gui_test_event(g, "station cancel");
 }
 
+/* The selected station's status line under the list. */
 static void on_selected(GObject *o, GParamSpec *ps, gpointer data)
 {
+	struct gui *g = data;
+	guint sel = gtk_drop_down_get_selected(GTK_DROP_DOWN(g->station.list));
+
 	(void)o;
 	(void)ps;
-	station_sensitive(data);
+	if (sel < (guint)g->station.n && !station_worker_busy(g->station.worker))
+		station_say(g, g->station.text[sel]);
+	station_sensitive(g);
+}
+
+/* List entries as one ellipsized line: a long port path must not widen the panel. */
+static void item_setup(GtkSignalListItemFactory *f, GtkListItem *item, gpointer data)
+{
+	GtkWidget *l = gtk_label_new("");
+
+	(void)f;
+	(void)data;
+	gtk_label_set_xalign(GTK_LABEL(l), 0);
+	gtk_label_set_ellipsize(GTK_LABEL(l), PANGO_ELLIPSIZE_MIDDLE);
+	gtk_label_set_width_chars(GTK_LABEL(l), 12);
+	gtk_label_set_max_width_chars(GTK_LABEL(l), 24);
+	gtk_list_item_set_child(item, l);
+}
+
+static void item_bind(GtkSignalListItemFactory *f, GtkListItem *item, gpointer data)
+{
+	GtkStringObject *so = gtk_list_item_get_item(item);
+
+	(void)f;
+	(void)data;
+	gtk_label_set_text(GTK_LABEL(gtk_list_item_get_child(item)),
+			   so ? gtk_string_object_get_string(so) : "");
+}
+
+static GtkListItemFactory *station_item_factory(void)
+{
+	GtkListItemFactory *f = gtk_signal_list_item_factory_new();
+
+	g_signal_connect(f, "setup", G_CALLBACK(item_setup), NULL);
+	g_signal_connect(f, "bind", G_CALLBACK(item_bind), NULL);
+	return f;
 }
 
 GtkWidget *station_panel_new(struct gui *g)
@@ -198,12 +240,19 @@ GtkWidget *station_panel_new(struct gui *g)
 	gtk_widget_set_margin_top(l, 8);
 	gtk_box_append(GTK_BOX(box), l);
 
+	row = gtk_box_new(GTK_ORIENTATION_HORIZONTAL, 4);
 	st->names = gtk_string_list_new(NULL);
 	st->list = gtk_drop_down_new(G_LIST_MODEL(st->names), NULL);
+	gtk_drop_down_set_factory(GTK_DROP_DOWN(st->list), station_item_factory());
 	gtk_widget_set_tooltip_text(st->list, "stations on USB and the serial ports named with "
 				    "--port or $" STATION_PORT_ENV);
+	gtk_widget_set_hexpand(st->list, TRUE);
 	g_signal_connect(st->list, "notify::selected", G_CALLBACK(on_selected), g);
-	gtk_box_append(GTK_BOX(box), st->list);
+	st->refresh = gtk_button_new_from_icon_name("view-refresh-symbolic");
+	gtk_widget_set_tooltip_text(st->refresh, "look for stations again");
+	gtk_box_append(GTK_BOX(row), st->list);
+	gtk_box_append(GTK_BOX(row), st->refresh);
+	gtk_box_append(GTK_BOX(box), row);
 
 	st->status = gtk_label_new("");
 	gtk_label_set_xalign(GTK_LABEL(st->status), 0);
@@ -213,7 +262,6 @@ GtkWidget *station_panel_new(struct gui *g)
 	gtk_box_append(GTK_BOX(box), st->status);
 
 	row = gtk_box_new(GTK_ORIENTATION_HORIZONTAL, 4);
-	st->refresh = gtk_button_new_with_label("Look again");
 	st->scan = gtk_button_new_with_label("Scan");
 	gtk_widget_set_tooltip_text(st->scan, "start a scan, then download it and open it here; "
 				    "a station that needs the operator's confirmation waits for its "
@@ -222,7 +270,6 @@ GtkWidget *station_panel_new(struct gui *g)
 	g_signal_connect(st->refresh, "clicked", G_CALLBACK(on_refresh), g);
 	g_signal_connect(st->scan, "clicked", G_CALLBACK(on_scan), g);
 	g_signal_connect(st->download, "clicked", G_CALLBACK(on_download), g);
-	gtk_box_append(GTK_BOX(row), st->refresh);
 	gtk_box_append(GTK_BOX(row), st->scan);
 	gtk_box_append(GTK_BOX(row), st->download);
 	gtk_box_append(GTK_BOX(box), row);
@@ -277,7 +324,8 @@ void station_panel_dump(struct gui *g, struct cJSON *o)
 	for (int i = 0; i < st->n; i++) {
 		cJSON *e = cJSON_CreateObject();
 
-		cJSON_AddStringToObject(e, "text", gtk_string_list_get_string(st->names, (guint)i));
+		cJSON_AddStringToObject(e, "name", gtk_string_list_get_string(st->names, (guint)i));
+		cJSON_AddStringToObject(e, "text", st->text[i]);
 		cJSON_AddStringToObject(e, "port", st->where[i].port);
 		cJSON_AddNumberToObject(e, "busnum", st->where[i].busnum);
 		cJSON_AddNumberToObject(e, "devnum", st->where[i].devnum);

@@ -143,8 +143,10 @@ static void list_one(struct station_worker *w, const struct station_where *wh, c
 	struct station_event ev = { .kind = STATION_EV_FOUND, .where = *wh };
 	struct errbuf eb = { "" };
 	struct link_peer p;
-	struct link *l = open_where(wh, LIST_CONNECT_MS, &eb);
+	struct link *l;
 
+	g_strlcpy(ev.name, label, sizeof(ev.name));
+	l = open_where(wh, LIST_CONNECT_MS, &eb);
 	if (!l) {
 		snprintf(ev.text, sizeof(ev.text), "%s: no answer: %s", label, eb.msg);
 		post(w, &ev);

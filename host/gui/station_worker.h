@@ -42,7 +42,8 @@ struct station_job {
 };
 
 enum station_event_kind {
-	STATION_EV_FOUND,	/* LIST: one station (where, text: its status line) */
+	STATION_EV_FOUND,	/* LIST: one station (where; name: "serial PATH" or
+				 * "usb BUS:DEV SERIAL"; text: its status line) */
 	STATION_EV_STATUS,	/* the station's state changed or a note (text) */
 	STATION_EV_WAITING,	/* the station waits for the operator's button (seconds) */
 	STATION_EV_PROGRESS,	/* op ("scan", "stitch", "download"...), done of total */
@@ -56,7 +57,8 @@ struct station_event {
 	struct station_where where;		/* FOUND */
 	bool found_ok;				/* FOUND: it answered */
 	char text[512];
-	char op[16];
+	char name[STATION_WORKER_PATH_MAX + 16];	/* FOUND */
+	char op[16];				/* PROGRESS */
 	uint64_t done, total;			/* PROGRESS */
 	int seconds;				/* WAITING: the time left to press */
 	char scan_id[48];			/* SCANNED, DOWNLOADED */
