@@ -70,6 +70,23 @@ struct gui_panel {
 	int updating;			/* set while the panel follows the state */
 };
 
+/* Edit -> frame latency (latency.c), and where it went. */
+enum latency_part {
+	LATENCY_REMAP,		/* session_remap */
+	LATENCY_UPLOAD,		/* the 3D view's scene to the GPU */
+	LATENCY_DRAW_MODEL,	/* the 3D view's draw */
+	LATENCY_DRAW_TEXTURE,	/* the texture view's draw */
+	LATENCY_PARTS
+};
+struct gui_latency {
+	gint64 t0;		/* the first edit not yet on screen (µs, monotonic); 0 none */
+	int tv_drawn, mv_drawn;	/* each view has drawn since t0 */
+	double cur[LATENCY_PARTS];	/* the parts of the edit in progress, ms */
+	double *ms;		/* the samples, ms: total then the parts, per edit */
+	unsigned n, cap;
+	gulong after_paint;
+};
+
 #define GUI_STATIONS_MAX 32
 
 /* The "From a station" panel (station_panel.c); its jobs run in worker. */
@@ -105,6 +122,7 @@ struct gui {
 	struct gui_modelview mv;
 	struct gui_panel panel;
 	struct gui_station station;
+	struct gui_latency lat;
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
 	int test_io;			/* --test-stdio: commands in, events out */
 	int ready_sent;
@@ -180,6 +198,17 @@ GtkWidget *station_panel_widget(struct gui *g, const char *name);
 /* Adds "station": {...} (stations, busy, progress, last download) to o. */
 struct cJSON;
 void station_panel_dump(struct gui *g, struct cJSON *o);
+
+/* latency.c: edit -> new frame, measured on the window's frame clock */
+void latency_start(struct gui *g);		/* once the window is realised */
+void latency_edit(struct gui *g);		/* at the start of an edit's handler */
+void latency_view_drawn(struct gui *g, int model_view);	/* at the end of a view's draw */
+void latency_part(struct gui *g, enum latency_part part, double ms);	/* time spent in a part */
+void latency_reset(struct gui *g);
+/* Samples so far: count, p50, p95 (nearest rank) and max in ms of the
+ * total (col 0) or of part col - 1. */
+int latency_stats(struct gui *g, int col, unsigned *n, double *p50, double *p95, double *max);
+void latency_free(struct gui *g);
 
 /* gui_test.c: the test hook and the state dump. */
 /* Writes the session JSON + view state to path (atomically). 0 or -errno. */

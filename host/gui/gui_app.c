@@ -108,6 +108,7 @@ static void gui_remap(struct gui *g)
 			gtk_label_set_text(GTK_LABEL(g->status), eb.msg);
 			return;
 		}
+		latency_part(g, LATENCY_REMAP, ms);
 		g->remap_last_ms = ms;
 		if (ms > g->remap_max_ms)
 			g->remap_max_ms = ms;
@@ -124,6 +125,7 @@ void gui_live(struct gui *g)
 
 static void gui_changed_remap(struct gui *g, const char *label, int remap)
 {
+	latency_edit(g);	/* no-op when the edit's handler marked it first */
 	g->changes++;
 	g->dirty = 1;
 	if (remap)
@@ -446,6 +448,7 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	}
 	gui_title(g);
 	gtk_window_present(g->win);
+	latency_start(g);
 	station_panel_refresh(g);
 }
 
@@ -537,5 +540,6 @@ int main(int argc, char **argv)
 	if (g.tv.surface)
 		cairo_surface_destroy(g.tv.surface);
 	session_free(g.s);
+	latency_free(&g);
 	return rc;
 }

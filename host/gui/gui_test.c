@@ -207,6 +207,27 @@ static void gui_test_command(struct gui *g, char *line)
 					     gtk_widget_get_height(w) / 2.0, &X, &Y);
 			gui_test_event(g, "where %.3f %.3f %d", X, Y, gtk_widget_get_sensitive(w));
 		}
+	} else if (!strcmp(line, "latency")) {
+		/* edit -> frame: samples, p50, p95, max (ms); "latency reset" clears */
+		unsigned n;
+		double p50, p95, max;
+		if (arg && !strcmp(arg, "reset")) {
+			latency_reset(g);
+			gui_test_event(g, "latency reset");
+		} else {
+			/* "latency N P50 P95 MAX" of the total, then of remap, upload,
+			 * model draw, texture draw */
+			char buf[512];
+			int k = 0;
+			for (int c = 0; c <= LATENCY_PARTS && k < (int)sizeof(buf); c++) {
+				if (latency_stats(g, c, &n, &p50, &p95, &max))
+					break;
+				if (c == 0)
+					k += snprintf(buf + k, sizeof(buf) - (size_t)k, "%u", n);
+				k += snprintf(buf + k, sizeof(buf) - (size_t)k, " %.3f %.3f %.3f", p50, p95, max);
+			}
+			gui_test_event(g, "latency %s", buf);
+		}
 	} else if (!strcmp(line, "quit")) {
 		gui_test_event(g, "bye");
 		gtk_window_destroy(g->win);

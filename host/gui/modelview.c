@@ -123,13 +123,20 @@ static gboolean mv_render(GtkGLArea *area, GdkGLContext *ctx, gpointer data)
 	if (!g->mv.gl)
 		return FALSE;
 	if (g->mv.scene_dirty && g->s->model.nverts) {
+		gint64 t0 = g_get_monotonic_time();
 		if (mv_upload(g, &eb))
 			gui_banner(g, 1, "3D view: %s", eb.msg);
 		g->mv.scene_dirty = 0;
+		latency_part(g, LATENCY_UPLOAD, (double)(g_get_monotonic_time() - t0) / 1000);
 	}
 	mv_size(g, &w, &h);
-	render_gl_draw(g->mv.gl, &g->mv.view, w, h);
+	{
+		gint64 t0 = g_get_monotonic_time();
+		render_gl_draw(g->mv.gl, &g->mv.view, w, h);
+		latency_part(g, LATENCY_DRAW_MODEL, (double)(g_get_monotonic_time() - t0) / 1000);
+	}
 	g->mv.frames++;
+	latency_view_drawn(g, 1);
 	if (!g->ready_sent && g->tv.frames) {
 		g->ready_sent = 1;
 		gui_test_event(g, "ready");

@@ -152,6 +152,7 @@ static void texview_draw(GtkDrawingArea *area, cairo_t *cr, int w, int h, gpoint
 	struct gui *g = data;
 	const struct session_state *st = &g->s->st;
 	double z = g->tv.zoom;
+	gint64 t_start = g_get_monotonic_time();
 
 	(void)area;
 	if (g->tv.fitted)
@@ -257,6 +258,8 @@ static void texview_draw(GtkDrawingArea *area, cairo_t *cr, int w, int h, gpoint
 		cairo_show_text(cr, id);
 	}
 	g->tv.frames++;
+	latency_part(g, LATENCY_DRAW_TEXTURE, (double)(g_get_monotonic_time() - t_start) / 1000);
+	latency_view_drawn(g, 0);
 	if (!g->ready_sent && g->mv.frames) {
 		g->ready_sent = 1;
 		gui_test_event(g, "ready");
@@ -318,6 +321,7 @@ static void on_drag_update(GtkGestureDrag *gd, double dx, double dy, gpointer da
 	if (g->tv.drag_button == GDK_BUTTON_SECONDARY)
 		return;
 	if (g->tv.drag_line >= 0) {
+		latency_edit(g);
 		/* the method's feedback: the mapping follows the point while it
 		 * moves; the drag stays one undo step (each step replaces the last) */
 		struct errbuf eb = { "" };
@@ -346,6 +350,7 @@ static void on_drag_end(GtkGestureDrag *gd, double dx, double dy, gpointer data)
 	if (g->tv.dragging || hypot(dx, dy) >= GUI_DRAG_PX) {
 		if (g->tv.drag_button == GDK_BUTTON_PRIMARY && g->tv.drag_line >= 0) {
 			int line = g->tv.drag_line, index = g->tv.drag_index;
+			latency_edit(g);
 			g->tv.drag_tx = g->tv.drag_px0 + dx / g->tv.zoom;
 			g->tv.drag_ty = g->tv.drag_py0 + dy / g->tv.zoom;
 			rc = texview_live_move(g, &eb);
