@@ -53,6 +53,8 @@ struct gui_modelview {
 	GtkWidget *area;
 	struct render_gl *gl;
 	int scene_dirty;
+	unsigned tex_gen;		/* counts texture (re)loads */
+	unsigned tex_uploaded;		/* tex_gen + 1 of the texture on the GPU, 0: none */
 	struct render_view view;
 	double drag_az, drag_el;
 	int dragging;
@@ -76,11 +78,13 @@ enum latency_part {
 	LATENCY_UPLOAD,		/* the 3D view's scene to the GPU */
 	LATENCY_DRAW_MODEL,	/* the 3D view's draw */
 	LATENCY_DRAW_TEXTURE,	/* the texture view's draw */
+	LATENCY_COMPOSE,	/* both views drawn -> after-paint (GSK renders the window) */
 	LATENCY_PARTS
 };
 struct gui_latency {
 	gint64 t0;		/* the first edit not yet on screen (µs, monotonic); 0 none */
 	int tv_drawn, mv_drawn;	/* each view has drawn since t0 */
+	gint64 t_drawn;		/* when the second of them had */
 	double cur[LATENCY_PARTS];	/* the parts of the edit in progress, ms */
 	double *ms;		/* the samples, ms: total then the parts, per edit */
 	unsigned n, cap;

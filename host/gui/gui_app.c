@@ -169,6 +169,7 @@ static void gui_title(struct gui *g)
 static void gui_inputs_changed(struct gui *g, const char *what, int remap)
 {
 	texview_texture_changed(g);
+	g->mv.tex_gen++;	/* the 3D view uploads the texture again */
 	modelview_reset(g, RENDER_AZ_FRONT);
 	gui_changed_remap(g, what, remap);
 	gui_title(g);

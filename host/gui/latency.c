@@ -33,6 +33,7 @@ void latency_view_drawn(struct gui *g, int model_view)
 		l->mv_drawn = 1;
 	else
 		l->tv_drawn = 1;
+	l->t_drawn = g_get_monotonic_time();
 }
 
 static void on_after_paint(GdkFrameClock *fc, gpointer data)
@@ -52,6 +53,7 @@ static void on_after_paint(GdkFrameClock *fc, gpointer data)
 			l->cap = cap;
 		}
 	}
+	l->cur[LATENCY_COMPOSE] = (double)(g_get_monotonic_time() - l->t_drawn) / 1000.0;
 	if (l->n < l->cap) {
 		double *row = &l->ms[l->n++ * (LATENCY_PARTS + 1)];
 

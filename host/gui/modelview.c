@@ -66,7 +66,9 @@ static int mv_upload(struct gui *g, struct errbuf *eb)
 	sc.texture = textured ? &s->texture : NULL;
 	sc.points = pts;
 	sc.npoints = k;
+	sc.texture_unchanged = textured && g->mv.tex_uploaded == g->mv.tex_gen + 1;
 	rc = render_gl_set_scene(g->mv.gl, &sc, eb);
+	g->mv.tex_uploaded = rc == 0 && textured ? g->mv.tex_gen + 1 : 0;
 	free(pts);
 	return rc;
 }

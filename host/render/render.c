@@ -367,7 +367,8 @@ int render_gl_set_scene(struct render_gl *r, const struct render_scene *sc,
 	r->radius = sqrtf(r->radius);
 	if (!(r->radius > 0))
 		r->radius = 1;
-	rc = render_upload_texture(r, sc->texture);
+	rc = sc->texture && sc->texture_unchanged && r->has_tex ? 0
+	     : render_upload_texture(r, sc->texture);
 	if (rc)
 		return errbuf_set(eb, rc, "render: cannot upload the texture");
 	render_upload_overlay(r, sc);

@@ -41,6 +41,10 @@ struct render_scene {
 	const float *points;			/* 3 * npoints feature points or NULL */
 	uint32_t npoints;
 	const struct render_polylines *curves;	/* NULL: none */
+	/* 1: texture holds the same pixels as at the last render_gl_set_scene
+	 * that uploaded one: it is not uploaded again (an interactive edit
+	 * moves vertices and texture coordinates, not the image) */
+	int texture_unchanged;
 };
 
 struct render_view {

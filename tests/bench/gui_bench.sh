@@ -99,7 +99,7 @@ import json, sys
 d = json.load(open(sys.argv[1]))
 name, nv, drags, n, p50, p95, mx, secs, goal, parts = sys.argv[3:]
 pv = [float(x) for x in parts.split()]
-names = ["remap", "upload", "draw_model", "draw_texture"]
+names = ["remap", "upload", "draw_model", "draw_texture", "compose"]
 r = {"head": name, "vertices": int(nv), "drags": int(drags), "edits": int(n),
      "p50_ms": float(p50), "p95_ms": float(p95), "max_ms": float(mx), "goal_p95_ms": float(goal),
      "meets_goal": float(p95) <= float(goal), "remaps": d["app"]["remaps"],
