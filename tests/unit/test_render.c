@@ -218,6 +218,52 @@ static void test_camera(void **state)
 	image_free(&tex);
 }
 
+/* An edit re-sets the scene with texture_unchanged: the image on the GPU
+ * stays (not uploaded again), so a texture whose pixels did change in
+ * memory still draws the old ones; without the flag the new ones show. */
+static void test_texture_unchanged(void **state)
+{
+	struct mesh m = { 0 };
+	struct image tex = { 0 }, img = { 0 };
+	struct errbuf eb = { "" };
+	struct render_egl *e;
+	struct render_scene sc = { .mesh = &m, .texture = &tex };
+	struct render_view v = { .azimuth_deg = 0 };
+	const uint8_t *c;
+
+	(void)state;
+	make_scene(&m, &tex);
+	e = render_egl_open(W, H, &eb);
+	assert_non_null(e);
+	assert_int_equal(render_gl_set_scene(render_egl_gl(e), &sc, &eb), 0);
+	/* the front half turns blue in memory only */
+	for (int y = 128 / 5; y < 128; y++)
+		for (int x = 64; x < 192; x++) {
+			uint8_t *p = &tex.pixels[(y * 256 + x) * 3];
+			p[0] = 20;
+			p[2] = 250;
+		}
+	sc.texture_unchanged = 1;
+	assert_int_equal(render_gl_set_scene(render_egl_gl(e), &sc, &eb), 0);
+	assert_int_equal(render_egl_snapshot(e, &v, &img, &eb), 0);
+	c = &img.pixels[(H / 2 * W + W / 2) * 3];
+	printf("checked: texture_unchanged keeps the uploaded image: front centre %u,%u,%u "
+	       "(red, not the new blue)\n", c[0], c[1], c[2]);
+	assert_true(c[0] > 150 && c[2] < 100);
+	image_free(&img);
+	sc.texture_unchanged = 0;
+	assert_int_equal(render_gl_set_scene(render_egl_gl(e), &sc, &eb), 0);
+	assert_int_equal(render_egl_snapshot(e, &v, &img, &eb), 0);
+	c = &img.pixels[(H / 2 * W + W / 2) * 3];
+	printf("checked: without it the new pixels are uploaded: front centre %u,%u,%u (blue)\n",
+	       c[0], c[1], c[2]);
+	assert_true(c[2] > 150 && c[0] < 100);
+	image_free(&img);
+	render_egl_close(e);
+	mesh_free(&m);
+	image_free(&tex);
+}
+
 static void test_bad_args(void **state)
 {
 	struct errbuf eb = { "" };
@@ -243,6 +289,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_views),
 		cmocka_unit_test(test_camera),
+		cmocka_unit_test(test_texture_unchanged),
 		cmocka_unit_test(test_bad_args),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
