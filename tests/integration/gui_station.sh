@@ -143,6 +143,28 @@ esac
 mode=$(stat -c %a "$SCANS" "$path" | tr '\n' ' ')
 [ "$mode" = "700 600 " ] && pass "scan folder 700, texture 600 (biometric data: private)" || fail "modes: $mode"
 
+# --- Cancel while the station waits for the operator: the scan is aborted
+# at the station (the daemon's log says so) and no new scan is stored
+ask where station-scan > /dev/null
+read -r _ bx by sens <<< "$LINE"
+click "$bx" "$by" 1
+if expect '^station waiting [0-9]+$' 30; then
+	ask where station-cancel > /dev/null
+	read -r _ bx by sens <<< "$LINE"
+	click "$bx" "$by" 1
+	expect '^station done ' 30
+	rc=$(echo "$LINE" | cut -d' ' -f3)
+	nstored=$("$B/scanfit" scans --port "$PORT" 2>/dev/null | grep -c 'Z-')
+	last=$(grep 'state: ' "$T/gs.daemon.log" | tail -1)
+	if [ "$rc" = -125 ] && [ "$nstored" = 1 ] && [[ $last != *"-> armed"* ]] && [[ $last != *"-> scanning"* ]]; then
+		pass "Cancel while waiting for the operator: rc -ECANCELED, the daemon left 'armed' ('${last##*state: }'), still $nstored scan stored"
+	else
+		fail "Cancel while waiting: rc $rc, $nstored scans stored, daemon '$last'"
+	fi
+else
+	fail "the second Scan did not wait for the operator"
+fi
+
 send quit
 expect '^bye$' 10 || fail "quit"
 gui_stop_app
