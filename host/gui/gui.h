@@ -81,7 +81,12 @@ enum latency_part {
 	LATENCY_COMPOSE,	/* both views drawn -> after-paint (GSK renders the window) */
 	LATENCY_PARTS
 };
+enum latency_kind {
+	LATENCY_LIVE,		/* a step of an edit in progress (a point being dragged) */
+	LATENCY_COMMIT,		/* an edit's end: one session change (undo step) */
+};
 struct gui_latency {
+	enum latency_kind kind;	/* of the edit at t0 */
 	gint64 t0;		/* the first edit not yet on screen (µs, monotonic); 0 none */
 	int tv_drawn, mv_drawn;	/* each view has drawn since t0 */
 	gint64 t_drawn;		/* when the second of them had */
@@ -205,13 +210,14 @@ void station_panel_dump(struct gui *g, struct cJSON *o);
 
 /* latency.c: edit -> new frame, measured on the window's frame clock */
 void latency_start(struct gui *g);		/* once the window is realised */
-void latency_edit(struct gui *g);		/* at the start of an edit's handler */
+void latency_edit(struct gui *g, enum latency_kind kind);	/* at the start of an edit's handler */
 void latency_view_drawn(struct gui *g, int model_view);	/* at the end of a view's draw */
 void latency_part(struct gui *g, enum latency_part part, double ms);	/* time spent in a part */
 void latency_reset(struct gui *g);
-/* Samples so far: count, p50, p95 (nearest rank) and max in ms of the
- * total (col 0) or of part col - 1. */
-int latency_stats(struct gui *g, int col, unsigned *n, double *p50, double *p95, double *max);
+/* Samples so far of edits of kind (-1: all): count, p50, p95 (nearest
+ * rank) and max in ms of the total (col 0) or of part col - 1. */
+int latency_stats(struct gui *g, int kind, int col, unsigned *n, double *p50, double *p95,
+		  double *max);
 void latency_free(struct gui *g);
 
 /* gui_test.c: the test hook and the state dump. */

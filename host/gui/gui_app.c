@@ -125,7 +125,7 @@ void gui_live(struct gui *g)
 
 static void gui_changed_remap(struct gui *g, const char *label, int remap)
 {
-	latency_edit(g);	/* no-op when the edit's handler marked it first */
+	latency_edit(g, LATENCY_COMMIT);	/* no-op when the edit's handler marked it first */
 	g->changes++;
 	g->dirty = 1;
 	if (remap)

@@ -211,16 +211,20 @@ static void gui_test_command(struct gui *g, char *line)
 		/* edit -> frame: samples, p50, p95, max (ms); "latency reset" clears */
 		unsigned n;
 		double p50, p95, max;
+		int kind = !arg ? -1 : !strcmp(arg, "live") ? LATENCY_LIVE
+			 : !strcmp(arg, "commit") ? LATENCY_COMMIT : -2;
 		if (arg && !strcmp(arg, "reset")) {
 			latency_reset(g);
 			gui_test_event(g, "latency reset");
+		} else if (kind == -2) {
+			gui_test_event(g, "error latency: '%s' is not reset, live or commit", arg);
 		} else {
 			/* "latency N P50 P95 MAX" of the total, then of remap, upload,
 			 * model draw, texture draw */
 			char buf[512];
 			int k = 0;
 			for (int c = 0; c <= LATENCY_PARTS && k < (int)sizeof(buf); c++) {
-				if (latency_stats(g, c, &n, &p50, &p95, &max))
+				if (latency_stats(g, kind, c, &n, &p50, &p95, &max))
 					break;
 				if (c == 0)
 					k += snprintf(buf + k, sizeof(buf) - (size_t)k, "%u", n);

@@ -5,14 +5,16 @@
 #include "host/gui/gui.h"
 
 #define LATENCY_MAX_SAMPLES 100000
+#define ROW (LATENCY_PARTS + 2)	/* total, the parts, the kind */
 
-void latency_edit(struct gui *g)
+void latency_edit(struct gui *g, enum latency_kind kind)
 {
 	struct gui_latency *l = &g->lat;
 
 	if (l->t0)	/* edits before the frame: the first one waits longest */
 		return;
 	l->t0 = g_get_monotonic_time();
+	l->kind = kind;
 	l->tv_drawn = l->mv_drawn = 0;
 	memset(l->cur, 0, sizeof(l->cur));
 }
@@ -46,7 +48,7 @@ static void on_after_paint(GdkFrameClock *fc, gpointer data)
 		return;
 	if (l->n == l->cap && l->cap < LATENCY_MAX_SAMPLES) {
 		unsigned cap = l->cap ? 2 * l->cap : 1024;
-		double *ms = realloc(l->ms, cap * (LATENCY_PARTS + 1) * sizeof(*ms));
+		double *ms = realloc(l->ms, cap * ROW * sizeof(*ms));
 
 		if (ms) {
 			l->ms = ms;
@@ -55,10 +57,11 @@ static void on_after_paint(GdkFrameClock *fc, gpointer data)
 	}
 	l->cur[LATENCY_COMPOSE] = (double)(g_get_monotonic_time() - l->t_drawn) / 1000.0;
 	if (l->n < l->cap) {
-		double *row = &l->ms[l->n++ * (LATENCY_PARTS + 1)];
+		double *row = &l->ms[l->n++ * ROW];
 
 		row[0] = (double)(g_get_monotonic_time() - l->t0) / 1000.0;
 		memcpy(row + 1, l->cur, sizeof(l->cur));
+		row[ROW - 1] = l->kind;
 	}
 	l->t0 = 0;
 }
@@ -92,12 +95,14 @@ static double pct(const double *v, unsigned n, double p)
 	return v[k ? k - 1 : 0];
 }
 
-int latency_stats(struct gui *g, int col, unsigned *n, double *p50, double *p95, double *max)
+int latency_stats(struct gui *g, int kind, int col, unsigned *n, double *p50, double *p95,
+		  double *max)
 {
 	struct gui_latency *l = &g->lat;
+	unsigned k = 0;
 	double *v;
 
-	*n = l->n;
+	*n = 0;
 	*p50 = *p95 = *max = 0;
 	if (!l->n)
 		return 0;
@@ -105,11 +110,17 @@ int latency_stats(struct gui *g, int col, unsigned *n, double *p50, double *p95,
 	if (!v)
 		return -1;
 	for (unsigned i = 0; i < l->n; i++)
-		v[i] = l->ms[i * (LATENCY_PARTS + 1) + col];
-	qsort(v, l->n, sizeof(*v), cmp_double);
-	*p50 = pct(v, l->n, 50);
-	*p95 = pct(v, l->n, 95);
-	*max = v[l->n - 1];
+		if (kind < 0 || l->ms[i * ROW + ROW - 1] == kind)
+			v[k++] = l->ms[i * ROW + col];
+	*n = k;
+	if (!k) {
+		free(v);
+		return 0;
+	}
+	qsort(v, k, sizeof(*v), cmp_double);
+	*p50 = pct(v, k, 50);
+	*p95 = pct(v, k, 95);
+	*max = v[k - 1];
 	free(v);
 	return 0;
 }

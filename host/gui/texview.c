@@ -321,7 +321,7 @@ static void on_drag_update(GtkGestureDrag *gd, double dx, double dy, gpointer da
 	if (g->tv.drag_button == GDK_BUTTON_SECONDARY)
 		return;
 	if (g->tv.drag_line >= 0) {
-		latency_edit(g);
+		latency_edit(g, LATENCY_LIVE);
 		/* the method's feedback: the mapping follows the point while it
 		 * moves; the drag stays one undo step (each step replaces the last) */
 		struct errbuf eb = { "" };
@@ -350,7 +350,7 @@ static void on_drag_end(GtkGestureDrag *gd, double dx, double dy, gpointer data)
 	if (g->tv.dragging || hypot(dx, dy) >= GUI_DRAG_PX) {
 		if (g->tv.drag_button == GDK_BUTTON_PRIMARY && g->tv.drag_line >= 0) {
 			int line = g->tv.drag_line, index = g->tv.drag_index;
-			latency_edit(g);
+			latency_edit(g, LATENCY_COMMIT);
 			g->tv.drag_tx = g->tv.drag_px0 + dx / g->tv.zoom;
 			g->tv.drag_ty = g->tv.drag_py0 + dy / g->tv.zoom;
 			rc = texview_live_move(g, &eb);

@@ -93,11 +93,15 @@ EOP
 	secs=$($PY -c "print(round($EPOCHREALTIME - $t0, 1))")
 	ask latency > /dev/null
 	read -r _ n p50 p95 max parts <<< "$LINE"
+	ask latency live > /dev/null
+	local live=${LINE#latency }
+	ask latency commit > /dev/null
+	local commit=${LINE#latency }
 	dump "$name-end"
-	$PY - "$T/$name-end.json" "$RESULTS" "$name" "$nverts" "$DRAGS" "$n" "$p50" "$p95" "$max" "$secs" "$GOAL_MS" "$parts" <<'EOF'
+	$PY - "$T/$name-end.json" "$RESULTS" "$name" "$nverts" "$DRAGS" "$n" "$p50" "$p95" "$max" "$secs" "$GOAL_MS" "$parts" "$live" "$commit" <<'EOF'
 import json, sys
 d = json.load(open(sys.argv[1]))
-name, nv, drags, n, p50, p95, mx, secs, goal, parts = sys.argv[3:]
+name, nv, drags, n, p50, p95, mx, secs, goal, parts, live, commit = sys.argv[3:]
 pv = [float(x) for x in parts.split()]
 names = ["remap", "upload", "draw_model", "draw_texture", "compose"]
 r = {"head": name, "vertices": int(nv), "drags": int(drags), "edits": int(n),
@@ -108,12 +112,22 @@ r = {"head": name, "vertices": int(nv), "drags": int(drags), "edits": int(n),
      "gl_renderer": d["model_view"]["gl_renderer"],
      "parts_ms": {names[i]: {"p50": pv[3 * i], "p95": pv[3 * i + 1], "max": pv[3 * i + 2]}
                   for i in range(len(names))}}
+# the steps of a drag (live) and its end (commit: one session change) apart
+for kind, text in (("live", live), ("commit", commit)):
+    v = text.split()
+    f = [float(x) for x in v[1:]]
+    r[kind] = {"edits": int(v[0]), "p50_ms": f[0], "p95_ms": f[1], "max_ms": f[2],
+               "remap_p50_ms": f[3], "remap_p95_ms": f[4]}
 open(sys.argv[2], "a").write(json.dumps(r) + "\n")
 print("bench-gui: %-8s %6d vertices, %d drags, %d edits: edit -> frame p50 %.2f ms, p95 %.2f ms, max %.2f ms (goal p95 <= %s ms: %s)"
       % (name, r["vertices"], r["drags"], r["edits"], r["p50_ms"], r["p95_ms"], r["max_ms"], goal,
          "met" if r["meets_goal"] else "NOT met"))
 print("bench-gui: %-8s where (p50 / p95 ms): %s" % (name, ", ".join(
       "%s %.2f / %.2f" % (k, v["p50"], v["p95"]) for k, v in r["parts_ms"].items())))
+for kind in ("live", "commit"):
+    k = r[kind]
+    print("bench-gui: %-8s %-6s %4d edits: p50 %.2f ms, p95 %.2f ms, max %.2f ms (remap p50 %.2f, p95 %.2f)"
+          % (name, kind, k["edits"], k["p50_ms"], k["p95_ms"], k["max_ms"], k["remap_p50_ms"], k["remap_p95_ms"]))
 EOF
 	send quit
 	expect '^bye$' 10
