@@ -2,7 +2,8 @@
 # gui_bench.sh - scanfit-gtk's edit -> new frame latency in the real window
 # (Xvfb, Mesa llvmpipe): on the built-in head and on the ICT-FaceKit head
 # (26,719 vertices; skipped, and said so, without ../shared/data/ict-facekit),
-# DRAGS scripted drags (XTEST through xdotool, 10 motion steps 16 ms apart)
+# DRAGS scripted drags (XTEST through xdotool, 10 motion steps 16 ms apart,
+# the release 100 ms after the last)
 # of a marked texture point; every step re-maps the texture and redraws both
 # views. The app times each edit from its input handler to the frame clock's
 # after-paint of the first frame in which both views drew it (host/gui/
@@ -83,7 +84,9 @@ EOP
 			      "$(rnd "$($PY -c "print($wx + $sx * 12 * $k / 10)")")"
 			      "$(rnd "$($PY -c "print($wy + $sx * 6 * $k / 10)")")")
 		done
-		cmd+=(mouseup 1)
+		# the release a moment after the last step: the drag's end (one
+		# session change) is timed on its own, not folded into that step
+		cmd+=(sleep 0.1 mouseup 1)
 		xdotool "${cmd[@]}"
 		nch=$((nch + 1))
 		expect "^change $nch move point\$" 30 || { echo "bench-gui: drag $i made no change"; return 1; }
