@@ -16,6 +16,8 @@
 #include "common/errbuf.h"
 #include "host/render/render.h"
 #include "host/session/session.h"
+#include "host/gui/station_worker.h"
+#include "host/station/station_client.h"
 
 #ifndef GUI_APP_ID	/* defined once, in host/gui/gui.mk (GUI_ID) */
 #error "GUI_APP_ID comes from host/gui/gui.mk"
@@ -51,6 +53,8 @@ struct gui_modelview {
 	GtkWidget *area;
 	struct render_gl *gl;
 	int scene_dirty;
+	unsigned tex_gen;		/* counts texture (re)loads */
+	unsigned tex_uploaded;		/* tex_gen + 1 of the texture on the GPU, 0: none */
 	struct render_view view;
 	double drag_az, drag_el;
 	int dragging;
@@ -68,6 +72,53 @@ struct gui_panel {
 	int updating;			/* set while the panel follows the state */
 };
 
+/* Edit -> frame latency (latency.c), and where it went. */
+enum latency_part {
+	LATENCY_REMAP,		/* session_remap */
+	LATENCY_UPLOAD,		/* the 3D view's scene to the GPU */
+	LATENCY_DRAW_MODEL,	/* the 3D view's draw */
+	LATENCY_DRAW_TEXTURE,	/* the texture view's draw */
+	LATENCY_COMPOSE,	/* both views drawn -> after-paint (GSK renders the window) */
+	LATENCY_PARTS
+};
+enum latency_kind {
+	LATENCY_LIVE,		/* a step of an edit in progress (a point being dragged) */
+	LATENCY_COMMIT,		/* an edit's end: one session change (undo step) */
+};
+struct gui_latency {
+	enum latency_kind kind;	/* of the edit at t0 */
+	gint64 t0;		/* the first edit not yet on screen (µs, monotonic); 0 none */
+	int tv_drawn, mv_drawn;	/* each view has drawn since t0 */
+	gint64 t_drawn;		/* when the second of them had */
+	double cur[LATENCY_PARTS];	/* the parts of the edit in progress, ms */
+	double *ms;		/* the samples, ms: total then the parts, per edit */
+	unsigned n, cap;
+	gulong after_paint;
+};
+
+#define GUI_STATIONS_MAX 32
+
+/* The "From a station" panel (station_panel.c); its jobs run in worker. */
+struct gui_station {
+	GtkWidget *box, *list, *status, *refresh, *scan, *download, *progress, *cancel;
+	GtkStringList *names;		/* where each station found is ("serial PATH") */
+	struct station_worker *worker;
+	struct station_where where[GUI_STATIONS_MAX];
+	bool ok[GUI_STATIONS_MAX];	/* it answered when listed */
+	char text[GUI_STATIONS_MAX][512];	/* its status line then */
+	int n;
+	const char *ports[STATION_WORKER_PORTS_MAX];	/* --port, $SCANFIT_PORT */
+	int nports;
+	char scan_dir[STATION_WORKER_PATH_MAX];		/* where downloads go */
+	enum station_job_kind job;	/* the running or last job */
+	int waiting;			/* the station waits for the operator */
+	char op[16];
+	uint64_t done, total;		/* the last progress */
+	int last_rc;
+	char last_text[512];
+	char last_path[STATION_WORKER_FILE_MAX];	/* the last verified download */
+};
+
 struct gui {
 	GtkApplication *app;
 	GtkWindow *win;
@@ -79,6 +130,8 @@ struct gui {
 	struct gui_texview tv;
 	struct gui_modelview mv;
 	struct gui_panel panel;
+	struct gui_station station;
+	struct gui_latency lat;
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
 	int test_io;			/* --test-stdio: commands in, events out */
 	int ready_sent;
@@ -141,6 +194,31 @@ void panel_update(struct gui *g);
  * "assoc-pairwise", "assoc-sides", "stage-NAME", "view-front",
  * "view-three-quarter", "view-profile"), or NULL. */
 GtkWidget *panel_widget(struct gui *g, const char *name);
+
+/* station_panel.c */
+GtkWidget *station_panel_new(struct gui *g);
+/* Looks for stations again (in the worker; the list fills as they answer). */
+void station_panel_refresh(struct gui *g);
+/* Cancels a running job and waits for its thread (after the main loop). */
+void station_panel_free(struct gui *g);
+/* "station-list", "station-refresh", "station-scan", "station-download",
+ * "station-cancel", or NULL. */
+GtkWidget *station_panel_widget(struct gui *g, const char *name);
+/* Adds "station": {...} (stations, busy, progress, last download) to o. */
+struct cJSON;
+void station_panel_dump(struct gui *g, struct cJSON *o);
+
+/* latency.c: edit -> new frame, measured on the window's frame clock */
+void latency_start(struct gui *g);		/* once the window is realised */
+void latency_edit(struct gui *g, enum latency_kind kind);	/* at the start of an edit's handler */
+void latency_view_drawn(struct gui *g, int model_view);	/* at the end of a view's draw */
+void latency_part(struct gui *g, enum latency_part part, double ms);	/* time spent in a part */
+void latency_reset(struct gui *g);
+/* Samples so far of edits of kind (-1: all): count, p50, p95 (nearest
+ * rank) and max in ms of the total (col 0) or of part col - 1. */
+int latency_stats(struct gui *g, int kind, int col, unsigned *n, double *p50, double *p95,
+		  double *max);
+void latency_free(struct gui *g);
 
 /* gui_test.c: the test hook and the state dump. */
 /* Writes the session JSON + view state to path (atomically). 0 or -errno. */

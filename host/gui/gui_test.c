@@ -97,6 +97,7 @@ static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
 	cJSON_AddNumberToObject(a, "frames", g->mv.frames);
 	cJSON_AddStringToObject(a, "gl_renderer", g->mv.gl_renderer);
 	dump_rect(g, a, "rect", g->mv.area);
+	station_panel_dump(g, o);
 	return o;
 }
 
@@ -205,6 +206,31 @@ static void gui_test_command(struct gui *g, char *line)
 			gui_widget_to_window(g, w, gtk_widget_get_width(w) / 2.0,
 					     gtk_widget_get_height(w) / 2.0, &X, &Y);
 			gui_test_event(g, "where %.3f %.3f %d", X, Y, gtk_widget_get_sensitive(w));
+		}
+	} else if (!strcmp(line, "latency")) {
+		/* edit -> frame: samples, p50, p95, max (ms); "latency reset" clears */
+		unsigned n;
+		double p50, p95, max;
+		int kind = !arg ? -1 : !strcmp(arg, "live") ? LATENCY_LIVE
+			 : !strcmp(arg, "commit") ? LATENCY_COMMIT : -2;
+		if (arg && !strcmp(arg, "reset")) {
+			latency_reset(g);
+			gui_test_event(g, "latency reset");
+		} else if (kind == -2) {
+			gui_test_event(g, "error latency: '%s' is not reset, live or commit", arg);
+		} else {
+			/* "latency N P50 P95 MAX" of the total, then of remap, upload,
+			 * model draw, texture draw */
+			char buf[512];
+			int k = 0;
+			for (int c = 0; c <= LATENCY_PARTS && k < (int)sizeof(buf); c++) {
+				if (latency_stats(g, kind, c, &n, &p50, &p95, &max))
+					break;
+				if (c == 0)
+					k += snprintf(buf + k, sizeof(buf) - (size_t)k, "%u", n);
+				k += snprintf(buf + k, sizeof(buf) - (size_t)k, " %.3f %.3f %.3f", p50, p95, max);
+			}
+			gui_test_event(g, "latency %s", buf);
 		}
 	} else if (!strcmp(line, "quit")) {
 		gui_test_event(g, "bye");
