@@ -8,6 +8,8 @@
 
 #include <suitesparse/cholmod.h>
 
+#define FREEFORM_MODIFY_MAX 16	/* marks added or removed by up/downdates, not a refactor */
+
 #define SCALE_STEPS 8		/* halvings tried against flips */
 
 struct freeform {
@@ -234,6 +236,69 @@ static int refactor(struct freeform *f, struct errbuf *eb)
 	return 0;
 }
 
+/* A mark set that differs from the factored one by a few vertices: each
+ * added mark is a rank-1 update of the factor (its pin weight on the
+ * diagonal), each removed one a downdate, in place of a new factorisation
+ * (one drag that moves a mark across the pull threshold costs a few ms, not
+ * a whole refactor). Returns 0 when done, -1 to refactor instead. */
+static int modify_marks(struct freeform *f, const uint32_t *m, uint32_t nm)
+{
+	uint32_t add[FREEFORM_MODIFY_MAX], del[FREEFORM_MODIFY_MAX], na = 0, nd = 0, i = 0, j = 0;
+	const int *perm;
+	int *iperm, rc = 0;
+
+	while (i < nm || j < f->nmarks) {
+		if (j == f->nmarks || (i < nm && m[i] < f->marks[j])) {
+			if (na == FREEFORM_MODIFY_MAX)
+				return -1;
+			add[na++] = m[i++];
+		} else if (i == nm || f->marks[j] < m[i]) {
+			if (nd == FREEFORM_MODIFY_MAX)
+				return -1;
+			del[nd++] = f->marks[j++];
+		} else {
+			i++;
+			j++;
+		}
+	}
+	if (!nm || !f->F->Perm)
+		return -1;
+	iperm = malloc(sizeof(int) * f->nverts);
+	if (!iperm)
+		return -1;
+	perm = f->F->Perm;
+	for (uint32_t k = 0; k < f->nverts; k++)
+		iperm[perm[k]] = (int)k;
+	for (int pass = 0; pass < 2 && !rc; pass++) {
+		const uint32_t *v = pass ? del : add;
+		uint32_t nv = pass ? nd : na;
+		if (!nv)
+			continue;
+		/* C = sqrt(w) e_v, one column per vertex, rows in the factor's order */
+		cholmod_sparse *C = cholmod_allocate_sparse(f->nverts, nv, nv, 1, 1, 0, CHOLMOD_REAL,
+							    &f->cc);
+		if (!C) {
+			rc = -1;
+			break;
+		}
+		int *Cp = C->p, *Ci = C->i;
+		double *Cx = C->x;
+		for (uint32_t k = 0; k < nv; k++) {
+			Cp[k] = (int)k;
+			Ci[k] = iperm[v[k]];
+			Cx[k] = sqrt(FREEFORM_PIN * f->kscale);
+		}
+		Cp[nv] = (int)nv;
+		if (!cholmod_updown(!pass, C, f->F, &f->cc) || f->cc.status != CHOLMOD_OK)
+			rc = -1;
+		cholmod_free_sparse(&C, &f->cc);
+	}
+	free(iperm);
+	if (rc)
+		cholmod_free_factor(&f->F, &f->cc);	/* half-modified: refactor from scratch */
+	return rc;
+}
+
 int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n, struct errbuf *eb)
 {
 	uint32_t *m, nm = 0, *slot;
@@ -269,6 +334,12 @@ int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n, st
 	f->ngiven = n;
 	if (f->F && nm == f->nmarks && !memcmp(m, f->marks, nm * sizeof(uint32_t))) {
 		free(m);
+		return 0;
+	}
+	if (f->F && !modify_marks(f, m, nm)) {
+		free(f->marks);
+		f->marks = m;
+		f->nmarks = nm;
 		return 0;
 	}
 	cholmod_free_factor(&f->F, &f->cc);

@@ -248,6 +248,64 @@ static void test_freeform_contract(void **state)
 	annot_free(&a);
 }
 
+/* A mark set changed by a few vertices (rank-1 updates and downdates of the
+ * factor) solves as a fresh factorisation of that set does: the reference is
+ * a second free-form object that only ever saw the final set. */
+static void test_freeform_modified_marks(void **state)
+{
+	struct headgen_params hp;
+	struct mesh m = { 0 };
+	struct annotations a;
+	struct errbuf eb = { "" };
+	struct freeform *f, *g;
+	const int first[6] = { 30, 36, 45, 48, 54, 8 };
+	const int then[7] = { 30, 45, 48, 8, 17, 26, 57 };	/* 36, 54 out; 17, 26, 57 in */
+	uint32_t v1[6], v2[7];
+	double t1[18], t2[21], maxd = 0, moved = 0;
+	float *out_f, *out_g;
+
+	(void)state;
+	headgen_params_default(&hp);
+	assert_int_equal(headgen_build(&hp, &m, &a, &eb), 0);
+	f = freeform_new(&m, &eb);
+	g = freeform_new(&m, &eb);
+	assert_non_null(f);
+	assert_non_null(g);
+	for (int i = 0; i < 6; i++) {
+		v1[i] = a.landmarks[first[i]];
+		for (int k = 0; k < 3; k++)
+			t1[3 * i + k] = m.pos[3 * v1[i] + k] + (k == 2 ? 0.2 : 0);
+	}
+	for (int i = 0; i < 7; i++) {
+		v2[i] = a.landmarks[then[i]];
+		for (int k = 0; k < 3; k++)
+			t2[3 * i + k] = m.pos[3 * v2[i] + k] + (k == 1 ? -0.15 : k == 0 ? 0.05 * i : 0);
+	}
+	out_f = malloc(3 * sizeof(float) * m.nverts);
+	out_g = malloc(3 * sizeof(float) * m.nverts);
+	assert_int_equal(freeform_set_marks(f, v1, 6, &eb), 0);
+	assert_int_equal(freeform_solve_linear(f, m.pos, t1, out_f, &eb), 0);
+	assert_int_equal(freeform_set_marks(f, v2, 7, &eb), 0);	/* modified in place */
+	assert_int_equal(freeform_solve_linear(f, m.pos, t2, out_f, &eb), 0);
+	assert_int_equal(freeform_set_marks(g, v2, 7, &eb), 0);	/* factored afresh */
+	assert_int_equal(freeform_solve_linear(g, m.pos, t2, out_g, &eb), 0);
+	for (uint32_t i = 0; i < 3 * m.nverts; i++) {
+		maxd = fmax(maxd, fabs((double)out_f[i] - out_g[i]) * 10);
+		moved = fmax(moved, fabs((double)out_g[i] - m.pos[i]) * 10);
+	}
+	printf("checked: 2 marks out and 3 in by up/downdates of the factor: the field differs "
+	       "from a fresh factorisation of the new set by at most %.2g mm (moves up to %.2f mm)\n",
+	       maxd, moved);
+	assert_true(moved > 1.0);
+	assert_true(maxd < 1e-4);
+	free(out_f);
+	free(out_g);
+	freeform_free(f);
+	freeform_free(g);
+	mesh_free(&m);
+	annot_free(&a);
+}
+
 /* Bad marks are refused naming the stage and the mark; the session, its
  * state and its last result, stay as they were. */
 static void test_fit_bad_marks(void **state)
@@ -329,6 +387,7 @@ int main(void)
 		cmocka_unit_test(test_place_recovers_pose),
 		cmocka_unit_test(test_place_bad_input),
 		cmocka_unit_test(test_freeform_contract),
+		cmocka_unit_test(test_freeform_modified_marks),
 		cmocka_unit_test(test_fit_bad_marks),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
