@@ -5,6 +5,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
+#include <time.h>
 
 #include <cjson/cJSON.h>
 
@@ -66,7 +68,9 @@ static const char fit_usage[] =
 	"                             rays in mm (median, max), the residual in px\n"
 	"                             (rms_px, and organs_px per organ) and what it\n"
 	"                             changed; patch_correction_px: what the\n"
-	"                             Delaunay patches still correct, mean and max)\n"
+	"                             Delaunay patches still correct, mean and max;\n"
+	"                             fit_cpu_s: CPU seconds of the fit itself, not\n"
+	"                             loading or saving: all_threads and main_thread)\n"
 	"    Without correspondences and without --auto, a texture WITH scan metadata\n"
 	"    is mapped by the metric cylinder alone, and the landmark positions it\n"
 	"    predicts are listed (and used as the feature points); a plain photo\n"
@@ -191,8 +195,27 @@ static void fit_print_text(const struct session *s, const char *out)
 	printf("session: %s\n", out);
 }
 
+/* CPU time of the fit alone (issue 8's goal is on it, not on loading the
+ * files): every thread of the process (the mapping uses two on large
+ * meshes), and the calling thread's own. */
+struct fit_cpu {
+	double all_s, main_s;
+};
+
+static void fit_cpu_now(struct fit_cpu *t)
+{
+	struct rusage ru;
+	struct timespec ts;
+
+	getrusage(RUSAGE_SELF, &ru);
+	clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+	t->all_s = (double)ru.ru_utime.tv_sec + ru.ru_utime.tv_usec / 1e6 +
+		   (double)ru.ru_stime.tv_sec + ru.ru_stime.tv_usec / 1e6;
+	t->main_s = (double)ts.tv_sec + ts.tv_nsec / 1e9;
+}
+
 static int fit_print_json(const struct session *s, const char *out, const double (*pred)[2],
-			  const int *known)
+			  const int *known, const struct fit_cpu *cpu)
 {
 	const struct session_result *r = &s->result;
 	const struct session_residual *all = r->nres ? &r->res[r->nres - 1] : NULL;
@@ -210,6 +233,9 @@ static int fit_print_json(const struct session *s, const char *out, const double
 	cJSON_AddNumberToObject(o, "correspondences", s->st.ncorr);
 	cJSON_AddNumberToObject(o, "vertices", r->mesh.nverts);
 	cJSON_AddNumberToObject(o, "mapped_vertices", r->nmapped);
+	a = cJSON_AddObjectToObject(o, "fit_cpu_s");
+	cJSON_AddNumberToObject(a, "all_threads", cpu->all_s);
+	cJSON_AddNumberToObject(a, "main_thread", cpu->main_s);
 	if (all) {
 		cJSON_AddNumberToObject(o, "rms_px_before", all->rms_before);
 		cJSON_AddNumberToObject(o, "rms_px_after", all->rms_after);
@@ -342,6 +368,7 @@ static int fit_run(int argc, char **argv)
 	struct errbuf eb = { "" };
 	struct session *s = session_new();
 	double (*pred)[2] = NULL;
+	struct fit_cpu t0, t1, cpu = { 0, 0 };
 	int known[ANNOT_LANDMARKS] = { 0 };
 	int rc, code = CLI_EXIT_OK;
 	struct session_tparam *keep = NULL;
@@ -416,7 +443,11 @@ static int fit_run(int argc, char **argv)
 				 "CORRESPONDENCE FILES) or --auto", o.texture);
 		goto out;
 	}
+	fit_cpu_now(&t0);
 	rc = session_fit(s, &eb);
+	fit_cpu_now(&t1);
+	cpu.all_s = t1.all_s - t0.all_s;
+	cpu.main_s = t1.main_s - t0.main_s;
 	if (rc) {
 		code = cli_error("fit", rc == -ENOMEM ? CLI_EXIT_FAIL : CLI_EXIT_FIT,
 				 "cannot fit: %s", eb.msg);
@@ -428,7 +459,7 @@ static int fit_run(int argc, char **argv)
 		goto out;
 	}
 	if (o.json) {
-		code = fit_print_json(s, o.out, (const double (*)[2])pred, known);
+		code = fit_print_json(s, o.out, (const double (*)[2])pred, known, &cpu);
 	} else {
 		fit_print_text(s, o.out);
 		if (pred) {

@@ -581,11 +581,17 @@ static enum residual_group organ_group(enum template_organ o)
 }
 
 /* Puts back at rest every organ whose residual the fit raised, unless the
- * user set one of its parameters. Returns how many were put back. */
+ * user set one of its parameters, and names them in rested (the stage
+ * report's change text: a debug log, not an info line, since the GUI's every
+ * remap comes here). Returns how many were put back. */
 static int organs_keep_better(const struct session *s, struct fit_ctx *c,
-			      const struct residual_report *rb, const struct residual_report *ra)
+			      const struct residual_report *rb, const struct residual_report *ra,
+			      char *rested, size_t rested_len)
 {
+	size_t o = 0;
 	int n = 0;
+
+	*rested = 0;
 
 	for (uint32_t k = 0; k < c->norgans; k++) {
 		enum residual_group g = organ_group(c->rest[k].organ);
@@ -596,8 +602,11 @@ static int organs_keep_better(const struct session *s, struct fit_ctx *c,
 				user = 1;
 		if (user || !ra->count[g] || ra->rms[g] <= rb->rms[g])
 			continue;
-		log_info("session: %s left at rest: its template fit raised its residual "
-			 "%.2f -> %.2f px", on, rb->rms[g], ra->rms[g]);
+		log_debug("session: %s left at rest: its template fit raised its residual "
+			  "%.2f -> %.2f px", on, rb->rms[g], ra->rms[g]);
+		if (o < rested_len)
+			o += (size_t)snprintf(rested + o, rested_len - o, "%s%s (%.2f -> %.2f px)",
+					      n ? ", " : "", on, rb->rms[g], ra->rms[g]);
 		c->cur[k] = c->rest[k];
 		n++;
 	}
@@ -870,8 +879,10 @@ static int stage_templates(struct session *s, struct fit_ctx *c, const struct pr
 			   struct session_stage_report *r, struct errbuf *eb)
 {
 	struct residual_report rb = { 0 }, ra = { 0 };
+	char rested[SESSION_CHANGE_MAX / 2];
 	int rc;
 
+	*rested = 0;
 	fit_rest_organs(s, c);
 	for (uint32_t k = 0; k < c->norgans; k++)
 		fit_organ(s, c, k);
@@ -882,7 +893,7 @@ static int stage_templates(struct session *s, struct fit_ctx *c, const struct pr
 		rc = residual_compute(p, &c->out, c->f, c->nf, &ra, eb);
 	/* an organ whose fit did not lower its own residual stays at rest (the
 	 * marks disagree with what its templates can express); refit once */
-	if (!rc && organs_keep_better(s, c, &rb, &ra)) {
+	if (!rc && organs_keep_better(s, c, &rb, &ra, rested, sizeof(rested))) {
 		mesh_free(&c->out);
 		rc = fit_deform(s, c, eb);
 	}
@@ -891,6 +902,11 @@ static int stage_templates(struct session *s, struct fit_ctx *c, const struct pr
 	if (!rc) {
 		stage_report(r, c, p, &c->out);
 		template_change(r, c);
+		if (*rested) {
+			size_t o = strlen(r->change);
+			snprintf(r->change + o, sizeof(r->change) - o,
+				 "; left at rest, their fit raised their residual: %s", rested);
+		}
 	}
 	return rc;
 }

@@ -124,13 +124,15 @@ def main():
             base_obj, base_rep, base_cpu = fit(d, mname + "-none", margs, None)
             entry = {"subject": "%s-%d" % (kind, seed), "kind": kind, "seed": seed,
                      "model": mname, "visible_landmarks": nvis, "truth_dot_check": dots,
-                     "unfitted": {"cpu_s": base_cpu}, "fits": {}}
+                     "unfitted": {"process_cpu_s": base_cpu}, "fits": {}}
             for corr, tag in (("corr68.json", "exact68"), ("corr34.json", "exact34")):
                 obj, rep, cpu = fit(d, "%s-%s" % (mname, tag), margs, corr)
                 ev = evaluate(d, obj, base_obj, corr, ids)
                 f = {
                     "correspondences": rep.get("correspondences"),
-                    "cpu_s": cpu,
+                    "cpu_s": rep["fit_cpu_s"]["all_threads"],
+                    "main_thread_cpu_s": rep["fit_cpu_s"]["main_thread"],
+                    "process_cpu_s": cpu,
                     "rms_px_before": rep.get("rms_px_before"),
                     "rms_px_after": rep.get("rms_px_after"),
                     "landmarks_3d": ev["landmarks_3d"],
@@ -157,7 +159,7 @@ def main():
                 rb, ra = f["rms_px_before"], f["rms_px_after"]
                 check(checks, who + ": rms_px_after / rms_px_before",
                       ra / rb if rb else None, GOAL_RMS_RATIO, "<=")
-                check(checks, who + ": fit CPU s (scanfit fit process, user+sys)", cpu,
+                check(checks, who + ": fit CPU s (session_fit, all threads)", f["cpu_s"],
                       GOAL_CPU_S[mname], "<=")
             results.append(entry)
 
@@ -169,8 +171,11 @@ def main():
                   "improvement_3d": GOAL_IMPROVEMENT, "held_out_median_px": GOAL_HELD_PX,
                   "held_out_median_mm": GOAL_HELD_MM, "rms_ratio": GOAL_RMS_RATIO,
                   "cpu_s": GOAL_CPU_S},
-        "notes": ["cpu_s is the whole scanfit fit process (load, fit, save), user + sys of all "
-                  "threads: an upper bound of the fit's one-thread CPU time",
+        "notes": ["cpu_s: CPU seconds of the fit itself (scanfit fit --json fit_cpu_s: "
+                  "session_fit, all threads of the process, a first fit that builds the "
+                  "shape modes and the factorisation); main_thread_cpu_s: the fitting "
+                  "thread alone; process_cpu_s: the whole scanfit fit process (load, fit, "
+                  "save), for information",
                   "3D errors: the 68 model landmark vertices against the subject's after the "
                   "best similarity (fit_eval); held_out: the visible landmarks not given"],
         "skipped": skipped,

@@ -71,6 +71,9 @@ b, a = d["rms_px_before"], d["rms_px_after"]
 print(f"checked: photo --auto fit rms {b:.2f} -> {a:.2f} px, {d['correspondences']} corrs, metric {d['metric']}")
 assert math.isfinite(b) and math.isfinite(a) and a <= b * 1.05 and a < 30 and d["correspondences"] >= 60
 assert d["metric"] is False
+cpu = d["fit_cpu_s"]
+print(f"checked: fit_cpu_s main thread {cpu['main_thread']:.3f} s <= all threads {cpu['all_threads']:.3f} s, both > 0")
+assert 0 < cpu["main_thread"] <= cpu["all_threads"] + 0.01 and cpu["all_threads"] < 60
 PY
 then pass "fit --auto on a photo (perspective camera)"; else fail "fit --auto: exit $rc $(cat "$T/err")"; fi
 expect 0 "render the photo session" -- "$S" render "$T/gh.session.json" --out "$T/views" --size 240x300
