@@ -669,33 +669,6 @@ static int cmd_config(int argc, char **argv, struct dev_opts *o)
 
 /* ---- scans ------------------------------------------------------------ */
 
-/* Fetches the newest scan id into id[48]; -ENOENT if there is none. */
-static int latest_scan(struct link *l, char id[48], struct errbuf *eb)
-{
-	struct msg req = MSG_INIT(SCAN_LIST), *rep;
-	size_t n;
-	int rc;
-
-	req.u.scan_list.start = 0;
-	req.u.scan_list.max = 1;
-	rc = transfer_call(l, &req, MSG_SCAN_LIST_REPLY, &rep, NULL, eb);
-	if (rc < 0)
-		return rc;
-	if (rep->u.scan_list_reply.count == 0) {
-		msg_free(rep);
-		return errbuf_set(eb, -ENOENT, "the station has no stored scan");
-	}
-	n = strcspn(rep->u.scan_list_reply.ids, "\n");
-	if (n >= SCANMETA_ID_MAX) {	/* refused, not cut */
-		msg_free(rep);
-		return errbuf_set(eb, -EPROTO, "the station's newest scan id has %zu characters, "
-				  "at most %d", n, SCANMETA_ID_MAX - 1);
-	}
-	snprintf(id, 48, "%.*s", (int)n, rep->u.scan_list_reply.ids);
-	msg_free(rep);
-	return scanmeta_check_id(id, eb) < 0 ? -EPROTO : 0;
-}
-
 static int list_scans(struct link *l, const char *cmd)
 {
 	struct errbuf eb = { "" };
@@ -1276,7 +1249,7 @@ static int cmd_download(int argc, char **argv, struct dev_opts *o, const char *o
 	signal(SIGXFSZ, SIG_IGN);	/* a file size limit is a write error (EFBIG), not death */
 	if (optind < argc && strcmp(argv[optind], "latest") != 0) {
 		snprintf(id, sizeof(id), "%s", argv[optind]);
-	} else if ((rc = latest_scan(l, id, &eb)) < 0) {
+	} else if ((rc = station_latest_scan(l, id, &eb)) < 0) {
 		link_close(l);
 		return call_failed(argv[0], rc, &eb);
 	}

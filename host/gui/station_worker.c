@@ -456,29 +456,6 @@ static int download_progress(const struct transfer_progress *p, void *ctx)
 	return cancelled(w);
 }
 
-/* The newest stored scan's id into id[48]. */
-static int latest_scan(struct link *l, char id[48], struct errbuf *eb)
-{
-	struct msg req = MSG_INIT(SCAN_LIST), *rep;
-	size_t n;
-	int rc;
-
-	req.u.scan_list.start = 0;
-	req.u.scan_list.max = 1;
-	rc = transfer_call(l, &req, MSG_SCAN_LIST_REPLY, &rep, NULL, eb);
-	if (rc < 0)
-		return rc;
-	if (rep->u.scan_list_reply.count == 0) {
-		msg_free(rep);
-		return errbuf_set(eb, -ENOENT, "the station has no stored scan");
-	}
-	n = strcspn(rep->u.scan_list_reply.ids, "\n");
-	snprintf(id, 48, "%.*s", (int)(n < 47 ? n : 47), rep->u.scan_list_reply.ids);
-	msg_free(rep);
-	return n >= SCANMETA_ID_MAX ? errbuf_set(eb, -EPROTO, "the station's newest scan id is "
-						 "too long") : 0;
-}
-
 /* The scan directory, made private (face scans are biometric data). */
 static int make_scan_dir(const char *dir, struct errbuf *eb)
 {
@@ -508,7 +485,7 @@ static int job_download_on(struct station_worker *w, struct link *l, const char 
 	int rc;
 
 	snprintf(id, sizeof(id), "%s", id_in);
-	if (!id[0] && (rc = latest_scan(l, id, &eb)) < 0)
+	if (!id[0] && (rc = station_latest_scan(l, id, &eb)) < 0)
 		goto fail;
 	if ((rc = scanmeta_check_id(id, &eb)) < 0)	/* it names our files */
 		goto fail;

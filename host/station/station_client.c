@@ -7,6 +7,8 @@
 #include <string.h>
 
 #include "common/msg.h"
+#include "common/scanmeta.h"
+#include "common/transfer.h"
 #include "common/transport.h"
 #include "common/version.h"
 #include "host/station/usb_discover.h"
@@ -136,4 +138,30 @@ const char *station_state_name(unsigned state, char *buf, int len)
 		return names[state];
 	snprintf(buf, len, "state %u", state);
 	return buf;
+}
+
+int station_latest_scan(struct link *l, char id[SCANMETA_ID_MAX], struct errbuf *eb)
+{
+	struct msg req = MSG_INIT(SCAN_LIST), *rep;
+	size_t n;
+	int rc;
+
+	req.u.scan_list.start = 0;
+	req.u.scan_list.max = 1;
+	rc = transfer_call(l, &req, MSG_SCAN_LIST_REPLY, &rep, NULL, eb);
+	if (rc < 0)
+		return rc;
+	if (rep->u.scan_list_reply.count == 0) {
+		msg_free(rep);
+		return errbuf_set(eb, -ENOENT, "the station has no stored scan");
+	}
+	n = strcspn(rep->u.scan_list_reply.ids, "\n");
+	if (n >= SCANMETA_ID_MAX) {	/* refused, not cut */
+		msg_free(rep);
+		return errbuf_set(eb, -EPROTO, "the station's newest scan id has %zu characters, "
+				  "at most %d", n, SCANMETA_ID_MAX - 1);
+	}
+	snprintf(id, SCANMETA_ID_MAX, "%.*s", (int)n, rep->u.scan_list_reply.ids);
+	msg_free(rep);
+	return scanmeta_check_id(id, eb) < 0 ? -EPROTO : 0;
 }

@@ -11,6 +11,7 @@
 
 #include "common/errbuf.h"
 #include "common/link.h"
+#include "common/scanmeta.h"
 
 #define STATION_DEFAULT_BAUD   921600
 #define STATION_PORT_ENV       "SCANFIT_PORT"	/* default --port */
@@ -39,5 +40,11 @@ const char *station_describe(struct link *l);
 /* Name of a STATUS / EV_STATE state code ("ready", "scanning"...), or
  * "state N" for codes this host does not know. */
 const char *station_state_name(unsigned state, char *buf, int len);
+
+/* The newest stored scan's id into id (checked by scanmeta_check_id):
+ * -ENOENT if the station has none, -EPROTO if its id is malformed or too
+ * long (refused, not cut), or the call's error. Shared by the CLI and the
+ * GUI's station worker. */
+int station_latest_scan(struct link *l, char id[SCANMETA_ID_MAX], struct errbuf *eb);
 
 #endif
