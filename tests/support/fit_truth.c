@@ -167,27 +167,22 @@ static int ict_add_mode(const char *path, const float *generic, float *pos, uint
 	return 0;
 }
 
-/* Drops the triangles of ICT-FaceKit's rendering aids (lacrimal fluid, eye
- * blend, eye occlusion shells and eyelashes: see regions.json), which would
- * be opaque to the emulator's camera; vertex ids stay as they are. */
-static int ict_drop_aids(const char *regions, struct mesh *m, struct errbuf *eb)
+/* Marks in mask[nverts] the vertices of every ICT-FaceKit part in
+ * regions.json's list `list` ("parts", "eyeball_details") whose lower-cased
+ * name contains one of words[n]. */
+static int ict_part_mask(const char *regions, const char *list, const struct mesh *m,
+			 const char *const *words, size_t nwords, uint8_t *mask, struct errbuf *eb)
 {
-	static const char *const aids[] = { "lacrimal", "blend", "occlusion", "eyelash" };
-	uint8_t *drop = calloc((size_t)m->nverts + 1, 1);
 	char *buf;
 	size_t len;
 	int rc, nparts = 0;
 	const cJSON *e;
 
-	if (!drop)
-		return -ENOMEM;
-	if ((rc = mesh_io_read_file(regions, 1 << 22, &buf, &len, eb))) {
-		free(drop);
+	if ((rc = mesh_io_read_file(regions, 1 << 22, &buf, &len, eb)))
 		return rc;
-	}
 	cJSON *j = cJSON_ParseWithLength(buf, len);
 	free(buf);
-	cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(j, "parts")) {
+	cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(j, list)) {
 		const cJSON *n = cJSON_GetObjectItemCaseSensitive(e, "name");
 		const cJSON *r = cJSON_GetObjectItemCaseSensitive(e, "vertices");
 		char lower[64] = "";
@@ -197,17 +192,34 @@ static int ict_drop_aids(const char *regions, struct mesh *m, struct errbuf *eb)
 		nparts++;
 		for (size_t i = 0; n->valuestring[i] && i < sizeof(lower) - 1; i++)
 			lower[i] = (char)tolower((unsigned char)n->valuestring[i]);
-		bool aid = false;
-		for (size_t k = 0; k < sizeof(aids) / sizeof(aids[0]); k++)
-			aid = aid || strstr(lower, aids[k]);
+		bool hit = false;
+		for (size_t k = 0; k < nwords; k++)
+			hit = hit || strstr(lower, words[k]);
 		double a = cJSON_GetArrayItem(r, 0)->valuedouble, b = cJSON_GetArrayItem(r, 1)->valuedouble;
-		for (double v = a; aid && v <= b && v < m->nverts; v++)
-			drop[(uint32_t)v] = 1;
+		for (double v = a; hit && v <= b && v < m->nverts; v++)
+			mask[(uint32_t)v] = 1;
 	}
 	cJSON_Delete(j);
-	if (nparts < 10) {
+	if (nparts < 2)
+		return errbuf_set(eb, -EINVAL, "%s: no \"%s\" with vertex ranges", regions, list);
+	return 0;
+}
+
+/* Drops the triangles of ICT-FaceKit's rendering aids (lacrimal fluid, eye
+ * blend, eye occlusion shells and eyelashes: see regions.json), which would
+ * be opaque to the emulator's camera; vertex ids stay as they are. */
+static int ict_drop_aids(const char *regions, struct mesh *m, struct errbuf *eb)
+{
+	static const char *const aids[] = { "lacrimal", "blend", "occlusion", "eyelash" };
+	uint8_t *drop = calloc((size_t)m->nverts + 1, 1);
+	int rc;
+
+	if (!drop)
+		return -ENOMEM;
+	if ((rc = ict_part_mask(regions, "parts", m, aids, sizeof(aids) / sizeof(aids[0]), drop,
+				eb))) {
 		free(drop);
-		return errbuf_set(eb, -EINVAL, "%s: no \"parts\" with vertex ranges", regions);
+		return rc;
 	}
 	uint32_t n = 0;
 	for (uint32_t t = 0; t < m->ntris; t++) {
@@ -224,6 +236,93 @@ static int ict_drop_aids(const char *regions, struct mesh *m, struct errbuf *eb)
 	m->ntris = n;
 	free(drop);
 	return 0;
+}
+
+/* ICT-FaceKit gives each material its own texture, laid out as UDIM-like
+ * tiles: u in [0, 1) the face, [1, 2) head, neck, mouth and eye sockets,
+ * [2, 3) gums and tongue, [3, 4) teeth, and the scleras and irises of both
+ * eyes in [0, 1) again, on top of the face and of each other. One subject
+ * texture wrapped over all of them (the emulator takes u mod 1) put the
+ * face's paint on the neck and the eyes' over the face. The tiles (each
+ * sclera and iris one of its own) are packed into [0, 1)^2 so that every
+ * texel belongs to one place on the head: the face, which the detectors and
+ * the dots need sharp, on the left half, the other seven in a 2 x 4 grid on
+ * the right half (ict_tile_box). */
+#define ICT_TILES 8
+#define ICT_EYE_TILE 4	/* sclera left, iris left, sclera right, iris right */
+
+/* Where tile t goes in [0, 1)^2: u0, v0 (its lower left corner), width, height. */
+static void ict_tile_box(int t, double box[4])
+{
+	if (t == 0) {
+		box[0] = 0, box[1] = 0, box[2] = 0.5, box[3] = 1;
+		return;
+	}
+	box[0] = 0.5 + 0.25 * ((t - 1) % 2);
+	box[1] = 0.25 * ((t - 1) / 2);
+	box[2] = 0.25;
+	box[3] = 0.25;
+}
+
+static int ict_pack_tiles(const char *regions, struct mesh *m, struct errbuf *eb)
+{
+	static const char *const eyes[] = { "sclera left", "iris left", "sclera right",
+					     "iris right" };
+	uint8_t *eye = calloc((size_t)m->nverts + 1, 1);
+	int rc = -ENOMEM;
+
+	if (!eye)
+		goto out;
+	for (int k = 0; k < 4; k++) {
+		uint8_t *mk = calloc((size_t)m->nverts + 1, 1);
+
+		if (!mk) {
+			rc = -ENOMEM;
+			goto out;
+		}
+		rc = ict_part_mask(regions, "eyeball_details", m, &eyes[k], 1, mk, eb);
+		for (uint32_t v = 0; !rc && v < m->nverts; v++)
+			if (mk[v])
+				eye[v] = (uint8_t)(1 + k);
+		free(mk);
+		if (rc)
+			goto out;
+	}
+	if (!m->corner_uv) {
+		m->corner_uv = malloc(6 * sizeof(float) * (m->ntris ? m->ntris : 1));
+		if (!m->corner_uv) {
+			rc = -ENOMEM;
+			goto out;
+		}
+		for (uint32_t t = 0; t < m->ntris; t++)
+			for (int k = 0; k < 3; k++)
+				mesh_corner_uv(m, t, k, m->corner_uv + 6 * (size_t)t + 2 * k);
+	}
+	for (uint32_t t = 0; t < m->ntris; t++) {
+		float *uv = m->corner_uv + 6 * (size_t)t;
+		double umin = fmin(uv[0], fmin(uv[2], uv[4]));
+		uint32_t v0 = m->tris[3 * t];
+		int tile = eye[v0] ? ICT_EYE_TILE + eye[v0] - 1 : (int)floor(umin);
+
+		if (tile < 0 || tile >= ICT_TILES || (tile >= ICT_EYE_TILE && !eye[v0])) {
+			rc = errbuf_set(eb, -EINVAL, "ICT-FaceKit triangle %u: u %.3f outside the "
+					"4 material tiles", t, umin);
+			goto out;
+		}
+		double box[4];
+
+		ict_tile_box(tile, box);
+		for (int k = 0; k < 3; k++) {
+			double u = uv[2 * k] - floor(umin), v = uv[2 * k + 1];
+
+			uv[2 * k] = (float)(box[0] + u * box[2]);
+			uv[2 * k + 1] = (float)(box[1] + v * box[3]);
+		}
+	}
+	rc = 0;
+out:
+	free(eye);
+	return rc;
 }
 
 int fit_truth_subject_ict(unsigned seed, const char *shared_dir, struct fit_truth_subject *s,
@@ -248,7 +347,8 @@ int fit_truth_subject_ict(unsigned seed, const char *shared_dir, struct fit_trut
 		return rc;
 	s->mesh.unit_mm = 10;
 	if ((rc = ict_file(shared_dir, "regions.json", path, sizeof(path))) ||
-	    (rc = ict_drop_aids(path, &s->mesh, eb)))
+	    (rc = ict_drop_aids(path, &s->mesh, eb)) ||
+	    (rc = ict_pack_tiles(path, &s->mesh, eb)))
 		goto err;
 	if ((rc = ict_file(shared_dir, "landmarks68.json", path, sizeof(path))) ||
 	    (rc = ict_landmarks(path, s->landmarks, s->mesh.nverts, eb)))

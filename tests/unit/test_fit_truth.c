@@ -210,6 +210,77 @@ static void test_subjects(void **state)
 	fit_truth_subject_free(&c);
 }
 
+/* How many texels of an n x n raster of [0, 1)^2 (u taken mod 1, as the
+ * emulator samples: board/emu/emu_subject_mesh.c) are covered by triangles
+ * of m that put them more than tol_mm apart on the head; *covered: texels
+ * covered at all. */
+static uint32_t uv_conflicts(const struct mesh *m, int n, double tol_mm, uint32_t *covered)
+{
+	float *at = malloc(sizeof(float) * 3 * (size_t)n * n);
+	uint8_t *set = calloc((size_t)n * n, 1);
+	uint32_t bad = 0, cov = 0;
+
+	assert_non_null(at);
+	assert_non_null(set);
+	for (uint32_t t = 0; t < m->ntris; t++) {
+		double uv[3][2], p[3][3];
+
+		for (int k = 0; k < 3; k++) {
+			float u[2];
+
+			mesh_corner_uv(m, t, k, u);
+			uv[k][0] = u[0] * n;
+			uv[k][1] = u[1] * n;
+			for (int q = 0; q < 3; q++)
+				p[k][q] = m->pos[3 * (size_t)m->tris[3 * t + k] + q] * m->unit_mm;
+		}
+		double sh = floor(fmin(uv[0][0], fmin(uv[1][0], uv[2][0])) / n) * n;
+		for (int k = 0; k < 3; k++)
+			uv[k][0] -= sh;
+		double det = (uv[1][0] - uv[0][0]) * (uv[2][1] - uv[0][1]) -
+			     (uv[2][0] - uv[0][0]) * (uv[1][1] - uv[0][1]);
+		if (fabs(det) < 1e-12)
+			continue;
+		int x0 = (int)floor(fmin(uv[0][0], fmin(uv[1][0], uv[2][0])));
+		int x1 = (int)ceil(fmax(uv[0][0], fmax(uv[1][0], uv[2][0])));
+		int y0 = (int)floor(fmin(uv[0][1], fmin(uv[1][1], uv[2][1])));
+		int y1 = (int)ceil(fmax(uv[0][1], fmax(uv[1][1], uv[2][1])));
+		for (int y = y0 < 0 ? 0 : y0; y <= y1 && y < n; y++)
+			for (int x = x0 < 0 ? 0 : x0; x <= x1 && x < n; x++) {
+				double cx = x + 0.5, cy = y + 0.5, q[3];
+				double b1 = ((cx - uv[0][0]) * (uv[2][1] - uv[0][1]) -
+					     (uv[2][0] - uv[0][0]) * (cy - uv[0][1])) / det;
+				double b2 = ((uv[1][0] - uv[0][0]) * (cy - uv[0][1]) -
+					     (cx - uv[0][0]) * (uv[1][1] - uv[0][1])) / det;
+				double b0 = 1 - b1 - b2;
+				size_t i = (size_t)y * n + x;
+
+				if (b0 < 0 || b1 < 0 || b2 < 0)
+					continue;
+				for (int k = 0; k < 3; k++)
+					q[k] = b0 * p[0][k] + b1 * p[1][k] + b2 * p[2][k];
+				if (!set[i]) {
+					set[i] = 1;
+					cov++;
+					for (int k = 0; k < 3; k++)
+						at[3 * i + k] = (float)q[k];
+					continue;
+				}
+				double d2 = 0;
+				for (int k = 0; k < 3; k++)
+					d2 += (q[k] - at[3 * i + k]) * (q[k] - at[3 * i + k]);
+				if (d2 > tol_mm * tol_mm && set[i] == 1) {
+					set[i] = 2;	/* counted once */
+					bad++;
+				}
+			}
+	}
+	free(at);
+	free(set);
+	*covered = cov;
+	return bad;
+}
+
 static void test_ict_subject(void **state)
 {
 	struct fit_truth_subject a, g;
@@ -243,6 +314,14 @@ static void test_ict_subject(void **state)
 	printf("checked: ICT seeds 1 and 2: %u vertices, deterministic, %.2f mm RMS apart "
 	       "(in 1..15 mm)\n", a.mesh.nverts, rms);
 	assert_true(rms > 1 && rms < 15);
+	/* ICT-FaceKit's material tiles (face, head, gums, teeth; eyeballs over
+	 * the face) share one subject texture only once packed apart: else the
+	 * face's paint also lands on the neck and the eyeballs' on the face */
+	uint32_t covered, bad = uv_conflicts(&a.mesh, 512, 5.0, &covered);
+	printf("checked: ICT subject texture: %u of %u covered texels (512 x 512, u mod 1) map to "
+	       "places on the head more than 5 mm apart (0 allowed)\n", bad, covered);
+	assert_true(covered > 512 * 512 / 4);
+	assert_int_equal(bad, 0);
 	fit_truth_subject_free(&a);
 	fit_truth_subject_free(&g);
 }
