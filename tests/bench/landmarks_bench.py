@@ -19,9 +19,10 @@ only. Time: wall and CPU per scan in one warm process (bench_landmarks), the
 model's load apart. Writes $BUILDDIR/bench/landmarks.json; exit 0 when every
 MediaPipe goal is met, 3 when one is missed (listed), 1 on failure.
 
-ICT-FaceKit subjects are off by default (--ict-seeds 1,2,3,4 to run them):
-the photo's warp onto the ICT mesh comes out wrong (the face far larger than
-the head's, smeared), a defect of fit_truth_portrait.c not yet found.
+ICT-FaceKit subjects (seeds 1-4 by default) need the ICT data in
+$SHARED_DIR; without it they are listed as skipped. (Their texture used to
+come out smeared, the face painted over the neck as well: ICT-FaceKit's
+material tiles overlap in u mod 1; fit_truth now packs them apart.)
 
 usage: landmarks_bench.py [--headgen-seeds 1,...,8] [--ict-seeds 1,2,3,4]
 """
@@ -119,7 +120,7 @@ def summary(errs):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--headgen-seeds", default="1,2,3,4,5,6,7,8")
-    ap.add_argument("--ict-seeds", default="")
+    ap.add_argument("--ict-seeds", default="1,2,3,4")
     ap.add_argument("--detectors", default="mediapipe,dlib")
     a = ap.parse_args()
     os.makedirs(OUT, exist_ok=True)
@@ -131,8 +132,7 @@ def main():
     subjects = [("headgen", int(s)) for s in a.headgen_seeds.split(",") if s]
     skipped = []
     if not a.ict_seeds:
-        skipped.append("ICT subjects: off by default (the photo's warp onto the ICT mesh is "
-                       "wrong; --ict-seeds to run them)")
+        pass
     elif have_ict:
         subjects += [("ict", int(s)) for s in a.ict_seeds.split(",") if s]
     else:
