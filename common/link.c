@@ -64,6 +64,7 @@ struct link *link_open(struct transport *t, const struct link_config *cfg, struc
 		l->cfg.dead_ms = 3000;
 	if (!l->cfg.reopen_max_ms)
 		l->cfg.reopen_max_ms = 1000;
+	l->window = LINK_WINDOW;	/* until a peer offers the wide one */
 	l->max_payload = cfg->max_payload && cfg->max_payload <= FRAME_MAX_PAYLOAD ?
 		cfg->max_payload : FRAME_MAX_PAYLOAD;
 	if (l->max_payload < LINK_MIN_PAYLOAD)
@@ -126,7 +127,7 @@ void link_close(struct link *l)
 		free(m->buf);
 		free(m);
 	}
-	for (unsigned i = 0; i < LINK_WINDOW; i++) {
+	for (unsigned i = 0; i < LINK_WINDOW_WIDE; i++) {
 		free(l->tx[i].frame);
 		free(l->rx[i].data);
 	}
@@ -238,6 +239,7 @@ void link_get_stats(struct link *l, struct link_stats *st)
 	st->garbage_bytes = fs->garbage_bytes;
 	st->line_error_rate = link_error_rate(fs->good_bytes, fs->damaged, st->bytes_received);
 	st->cur_payload = l->cur_payload;
+	st->window = l->state == LINK_UP ? l->window : 0;
 	st->srtt_us = (uint32_t)l->srtt_us;
 	pthread_mutex_unlock(&l->mu);
 }

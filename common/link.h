@@ -54,14 +54,23 @@
 
 /* Outstanding DATA frames: enough small frames to fill a fast line when
  * byte loss keeps frames small; LINK_WINDOW_BYTES bounds the payload bytes
- * they hold (sender in flight, receiver held out of order). */
+ * they hold (sender in flight, receiver held out of order). LINK_WINDOW is
+ * the window of a session with a peer that does not offer LINK_CAP_WIDE
+ * (protocol 1.2 and before); with one that does, the window is
+ * LINK_WINDOW_WIDE frames and pure ACKs use the compact format
+ * (common/link_ack.h). */
 #define LINK_WINDOW          1024
+#define LINK_WINDOW_WIDE     8192
 #define LINK_WINDOW_BYTES    (8u * 1024 * 1024)
 #define LINK_MIN_PAYLOAD     256	/* smallest max_payload a peer may set */
 /* Adaptive frame size floor: on a line losing ~3e-3 of its bytes a 64-byte
  * frame arrives intact 77 % of the time, a 256-byte one 43 %. */
 #define LINK_FLOOR_PAYLOAD   64
 #define LINK_CAP_ZSTD        (1u << 0)
+/* The link's own cap (HELLO caps bit 1): offered by every link of protocol
+ * 1.3, never by the application; not part of link_caps() / peer.caps. */
+#define LINK_CAP_WIDE        (1u << 1)
+#define LINK_CAPS_LINK       LINK_CAP_WIDE
 
 enum link_role { LINK_ROLE_HOST = 0, LINK_ROLE_STATION = 1 };
 
@@ -87,6 +96,7 @@ struct link_config {
 	 * version / table hash to provoke a refusal. */
 	uint16_t test_proto_major;
 	uint64_t test_table_hash;
+	bool test_narrow_window;	/* behave as a 1.2 peer: no LINK_CAP_WIDE */
 };
 #define LINK_CONFIG_INIT(r) ((struct link_config){ .role = (r) })
 
@@ -116,6 +126,11 @@ struct link_stats {
 	/* Byte errors (flipped, lost or extra bytes) per byte received, as the
 	 * frames that failed their checks show them; 0 on a clean line. */
 	double line_error_rate;
+	uint64_t acks_sent;		/* pure ACK frames (echoes included) */
+	uint64_t ack_payload_bytes;	/* their payload bytes (the bitmaps) */
+	uint64_t acks_received;		/* pure ACK frames that arrived intact */
+	uint64_t bad_acks;		/* compact ACK payloads that did not decode */
+	uint32_t window;		/* negotiated window (frames), 0 before a session */
 	uint32_t cur_payload;		/* current adaptive DATA payload */
 	uint32_t srtt_us;
 };
@@ -127,6 +142,7 @@ struct link_peer {
 	uint8_t role;
 	uint32_t caps;			/* negotiated: ours AND theirs */
 	uint32_t max_payload;		/* negotiated */
+	uint32_t window;		/* negotiated: LINK_WINDOW or LINK_WINDOW_WIDE */
 	uint32_t session;
 	char product[32], firmware[64], board_id[64];
 	bool has_static_key;		/* the peer's HELLO named its static key: */

@@ -124,14 +124,10 @@ void *link_io_main(void *arg)
 		if (l->state == LINK_UP)
 			link_fill_window(l);
 		if (l->echo_pending && l->state == LINK_UP) {
-			link_send_ack(l, FRAME_F_ECHO, l->echo_seq);
-			if (link_line_lossy(l))
-				link_send_ack(l, FRAME_F_ECHO, l->echo_seq);
+			link_send_ack(l, FRAME_F_ECHO, l->echo_seq, link_line_lossy(l) ? 2 : 1);
 			l->echo_pending = false;
 		} else if (l->ack_pending && l->state == LINK_UP) {
-			link_send_ack(l, 0, 0);
-			if (link_line_lossy(l))
-				link_send_ack(l, 0, 0);
+			link_send_ack(l, 0, 0, link_line_lossy(l) ? 2 : 1);
 		}
 		fd = l->t->fd(l->t);
 		pthread_mutex_unlock(&l->mu);

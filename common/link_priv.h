@@ -79,10 +79,15 @@ struct link {
 	/* transmit */
 	struct link_txmsg *txq_head, *txq_tail;
 	size_t txq_bytes;
-	struct link_txslot tx[LINK_WINDOW];
+	struct link_txslot tx[LINK_WINDOW_WIDE];	/* by seq % LINK_WINDOW_WIDE */
+	uint16_t window;		/* negotiated window in frames */
+	uint16_t cwnd;			/* frames that may be out now: from LINK_WINDOW up to
+					 * window, doubled per frame size period */
 	uint16_t tx_base, tx_next;	/* oldest unacked, next to assign */
 	size_t tx_bytes;		/* payload bytes of the unacked frames */
 	uint64_t tx_stamp;
+	int64_t slot_scan_us;		/* next scan of the window's timers */
+	uint64_t newest_arrived;	/* latest stamp known to have arrived (this session) */
 	int64_t win_full_since;		/* a message waits for window room since, or 0 */
 	bool win_filling;		/* messages wait and the window is 3/4 full */
 	uint32_t cur_payload, max_payload;
@@ -102,8 +107,12 @@ struct link {
 	uint16_t echo_seq;
 
 	/* receive */
-	struct link_rxslot rx[LINK_WINDOW];
+	struct link_rxslot rx[LINK_WINDOW_WIDE];	/* by seq % LINK_WINDOW_WIDE */
 	uint16_t rx_next;
+	uint16_t rx_top;		/* newest held seq + 1 (when after rx_next) */
+	/* ack blocks (of LINK_ACK_BLOCK seqs, by seq / LINK_ACK_BLOCK) in
+	 * which frames arrived since the last ack */
+	uint8_t rx_dirty[65536 / 512];
 	size_t rx_held_bytes;		/* payload bytes held in rx slots */
 	uint8_t *asm_buf;
 	size_t asm_len, asm_cap, asm_hint;
@@ -150,7 +159,11 @@ void link_txq_push_locked(struct link *l, uint8_t *buf, size_t len);
 void link_fail_pending_locked(struct link *l, int err);
 
 /* Internal functions shared by link_*.c (lock held unless noted). */
+/* The narrow window's pure ACK bitmap (at most); the wide one's buffer. */
 #define LINK_SACK_BYTES (LINK_WINDOW / 8)
+#define LINK_WIDE_SACK_BYTES (LINK_WINDOW_WIDE / 8)
+#define LINK_TX(l, seq) (&(l)->tx[(uint16_t)(seq) % LINK_WINDOW_WIDE])
+#define LINK_RX(l, seq) (&(l)->rx[(uint16_t)(seq) % LINK_WINDOW_WIDE])
 /* link_wire.c */
 /* Queues a frame for writing (new frames, acks, control). */
 int link_out_append(struct link *l, const uint8_t *p, size_t n);
@@ -170,7 +183,10 @@ void link_out_drop(struct link *l);
 void link_out_free(struct link *l);
 uint16_t link_cur_ack(const struct link *l);
 uint32_t link_cur_sack(const struct link *l);
-void link_send_ack(struct link *l, uint8_t flags, uint16_t seq);
+/* Sends the pure ACK (copies times: twice on a lossy line). In the wide
+ * window: the blocks with news since the last one, the first two and the
+ * one with the newest frame; an echo or probe sends every block. */
+void link_send_ack(struct link *l, uint8_t flags, uint16_t seq, int copies);
 void link_send_ctl(struct link *l, uint8_t type, uint8_t flags, const uint8_t *payload, size_t len);
 void link_send_ctl_seq(struct link *l, uint8_t type, uint8_t flags, uint16_t seq, const uint8_t *payload, size_t len);
 /* link_session.c */
@@ -185,8 +201,10 @@ void link_on_handshake(struct link *l, const struct frame_hdr *h, const uint8_t 
 const char *link_role_name(unsigned role);
 /* link_tx.c */
 void link_rtt_sample(struct link *l, int64_t r);
-void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbits, uint64_t newest,
-		 bool held);
+/* An ack: cumulative `ack`, and bits[i] (seq ack + 1 + i arrived) for i in
+ * [lo, hi), the part of the window this ack describes. */
+void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned lo, unsigned hi,
+		 uint64_t newest, bool held);
 void link_fill_window(struct link *l);
 int64_t link_run_timers(struct link *l);
 void link_send_probe(struct link *l);

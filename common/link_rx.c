@@ -8,6 +8,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/link_ack.h"
 #include "common/link_priv.h"
 #include "common/log.h"
 #include "common/version.h"
@@ -128,7 +129,7 @@ out:
 void link_advance(struct link *l)
 {
 	for (;;) {
-		struct link_rxslot *s = &l->rx[l->rx_next % LINK_WINDOW];
+		struct link_rxslot *s = LINK_RX(l, l->rx_next);
 		if (!s->used || LINK_RXQ_FULL(l))
 			break;
 		deliver(l, s->data, s->len, s->flags);
@@ -138,6 +139,16 @@ void link_advance(struct link *l)
 		s->used = false;
 		l->rx_next++;
 	}
+}
+
+/* A frame at window offset off is held: the acks' bitmaps reach it. */
+static void note_held(struct link *l, uint16_t off)
+{
+	uint16_t top = (uint16_t)(l->rx_top - l->rx_next);
+
+	l->rx_dirty[(uint16_t)(l->rx_next + off) / LINK_ACK_BLOCK] = 1;
+	if (top > l->window || top <= off)
+		l->rx_top = (uint16_t)(l->rx_next + off + 1);
 }
 
 static uint32_t rd32(const uint8_t *p)
@@ -192,6 +203,7 @@ static bool on_piece(struct link *l, struct link_rxslot *s, const struct frame_h
 	s->partial = false;
 	s->used = true;
 	s->flags = h->flags & ~FRAME_F_PIECE;
+	note_held(l, (uint16_t)(h->seq - l->rx_next));
 	l->st.payload_received += total;
 	return true;
 }
@@ -199,14 +211,14 @@ static bool on_piece(struct link *l, struct link_rxslot *s, const struct frame_h
 static void on_data(struct link *l, const struct frame_hdr *h, const uint8_t *p)
 {
 	uint16_t off = (uint16_t)(h->seq - l->rx_next);
-	struct link_rxslot *s = &l->rx[h->seq % LINK_WINDOW];
+	struct link_rxslot *s = LINK_RX(l, h->seq);
 
 	l->ack_pending = true;
 	if (off >= 0x8000) {
 		l->st.duplicates_dropped++;
 		return;
 	}
-	if (off >= LINK_WINDOW) {
+	if (off >= l->window) {
 		l->st.out_of_window++;
 		return;
 	}
@@ -242,6 +254,7 @@ static void on_data(struct link *l, const struct frame_hdr *h, const uint8_t *p)
 	if (!s->data)
 		return;
 	l->rx_held_bytes += h->len;
+	note_held(l, off);
 	memcpy(s->data, p, h->len);
 	s->len = h->len;
 	s->flags = h->flags;
@@ -270,16 +283,28 @@ static void on_frame(struct link *l, const struct frame_hdr *h, const uint8_t *p
 			if (h->seq == l->probe_seq)
 				l->probe_out = false;
 		}
-		if (h->type == FRAME_ACK && h->len >= 4 && h->len <= LINK_SACK_BYTES) {
+		if (h->type == FRAME_ACK)
+			l->st.acks_received++;
+		if (h->type == FRAME_ACK && h->len && l->window == LINK_WINDOW_WIDE) {
+			/* the compact format: holes, then a bitmap (link_ack.h) */
+			uint8_t bm[LINK_WIDE_SACK_BYTES] = { 0 };
+			unsigned lo, hi;
+			if (link_ack_decode(p, h->len, bm, LINK_WINDOW_WIDE - 1, &lo, &hi) == 0) {
+				link_on_ack(l, h->ack, bm, lo, hi, known, h->flags & FRAME_F_HELD);
+			} else {
+				l->st.bad_acks++;
+				link_on_ack(l, h->ack, bm, 0, 0, known, false);
+			}
+		} else if (h->type == FRAME_ACK && h->len >= 4 && h->len <= LINK_SACK_BYTES) {
 			/* a pure ACK's bitmap covers the whole window: bytes beyond
 			 * its length are zero (nothing later arrived) */
 			uint8_t bm[LINK_SACK_BYTES] = { 0 };
 			memcpy(bm, p, h->len);
-			link_on_ack(l, h->ack, bm, LINK_WINDOW - 1, known, h->flags & FRAME_F_HELD);
+			link_on_ack(l, h->ack, bm, 0, LINK_WINDOW - 1, known, h->flags & FRAME_F_HELD);
 		} else {
 			uint8_t b4[4] = { (uint8_t)h->sack, (uint8_t)(h->sack >> 8),
 					  (uint8_t)(h->sack >> 16), (uint8_t)(h->sack >> 24) };
-			link_on_ack(l, h->ack, b4, 32, known, false);
+			link_on_ack(l, h->ack, b4, 0, 32, known, false);
 		}
 	}
 	if (h->flags & FRAME_F_ACKREQ) {

@@ -23,7 +23,7 @@ static void make_hello(const struct link *l, struct msg *m)
 	m->u.hello.proto_minor = PROTO_MINOR;
 	m->u.hello.table_hash = l->cfg.test_table_hash ? l->cfg.test_table_hash : msg_table_hash();
 	m->u.hello.role = (uint8_t)l->cfg.role;
-	m->u.hello.caps = l->cfg.caps;
+	m->u.hello.caps = (l->cfg.caps & ~LINK_CAPS_LINK) | (l->cfg.test_narrow_window ? 0 : LINK_CAP_WIDE);
 	m->u.hello.max_payload = l->max_payload;
 	m->u.hello.session = l->session;
 	m->u.hello.product = PRODUCT_NAME;
@@ -113,7 +113,10 @@ static void set_peer(struct link *l, const struct msg_hello *h)
 	p->proto_minor = h->proto_minor;
 	p->table_hash = h->table_hash;
 	p->role = h->role;
-	p->caps = h->caps & l->cfg.caps;
+	p->caps = h->caps & l->cfg.caps & ~LINK_CAPS_LINK;
+	/* the wide window when both offer it; a 1.2 peer keeps 1024 frames */
+	p->window = (h->caps & LINK_CAP_WIDE) && !l->cfg.test_narrow_window ? LINK_WINDOW_WIDE : LINK_WINDOW;
+	l->window = (uint16_t)p->window;
 	p->max_payload = h->max_payload < l->max_payload ? h->max_payload : l->max_payload;
 	if (p->max_payload < LINK_MIN_PAYLOAD)
 		p->max_payload = LINK_MIN_PAYLOAD;
@@ -127,7 +130,7 @@ static void set_peer(struct link *l, const struct msg_hello *h)
 
 void link_reset_window(struct link *l)
 {
-	for (unsigned i = 0; i < LINK_WINDOW; i++) {
+	for (unsigned i = 0; i < LINK_WINDOW_WIDE; i++) {
 		l->tx[i].used = false;
 		free(l->rx[i].data);
 		l->rx[i].data = NULL;
@@ -136,9 +139,13 @@ void link_reset_window(struct link *l)
 	}
 	l->tx_base = l->tx_next = 0;
 	l->tx_bytes = 0;
+	l->newest_arrived = 0;
+	l->cwnd = LINK_WINDOW;
+	l->slot_scan_us = 0;
+	memset(l->rx_dirty, 0, sizeof(l->rx_dirty));
 	l->win_full_since = 0;
 	l->win_filling = false;
-	l->rx_next = 0;
+	l->rx_next = l->rx_top = 0;
 	l->rx_held_bytes = 0;
 	l->asm_len = 0;
 	l->asm_discard = false;
@@ -180,9 +187,9 @@ static void session_up(struct link *l)
 		l->cur_payload = link_initial_payload(l, l->peer.max_payload);
 	l->last_rx_us = link_now_us();
 	l->lasterr.msg[0] = 0;
-	log_info("link %s: session %08" PRIx32 " up with %s %s (%s), caps 0x%x, payload %u",
+	log_info("link %s: session %08" PRIx32 " up with %s %s (%s), caps 0x%x, payload %u, window %u",
 		 transport_name(l->t), l->session, link_role_name(l->peer.role), l->peer.firmware,
-		 l->peer.board_id, l->peer.caps, l->peer.max_payload);
+		 l->peer.board_id, l->peer.caps, l->peer.max_payload, l->peer.window);
 	pthread_cond_broadcast(&l->cv);
 }
 

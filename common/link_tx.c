@@ -91,6 +91,11 @@ static void estimate(struct link *l, size_t frame_bytes, bool lost)
 	if (n < LINK_FLOOR_PAYLOAD)
 		n = LINK_FLOOR_PAYLOAD;
 	l->cur_payload = (uint32_t)n;
+	/* a wide window opens once the frame size has followed the line for
+	 * a few periods: thousands of frames cut too large for a bad line
+	 * would all be lost and cost their bytes again as pieces */
+	if (l->cwnd < l->window)
+		l->cwnd = l->cwnd * 2 > l->window ? l->window : (uint16_t)(l->cwnd * 2);
 	l->est_n = 0;
 	l->est_ok_bytes /= 2;
 	l->est_lost_bytes /= 2;
@@ -187,7 +192,7 @@ static void send_spares(struct link *l)
 	if (l->est_lost < 0.5 || l->cur_payload > SLOT_KEEP_BYTES)
 		return;		/* no loss seen lately, or frames too big to copy freely */
 	for (uint16_t i = 0, n = 0; i < inflight && n < SPARE_FRAMES && link_out_pending(l) < OUT_HIGH(l); i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 		if (!s->used || s->sacked)
 			continue;
 		n++;
@@ -203,8 +208,8 @@ static void send_spares(struct link *l)
 
 
 /* newest: a stamp known to have arrived (a probe's), or 0. */
-void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbits, uint64_t newest,
-		 bool held)
+void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned lo, unsigned hi,
+		 uint64_t newest, bool held)
 {
 	uint16_t inflight = (uint16_t)(l->tx_next - l->tx_base);
 	uint16_t d = (uint16_t)(ack - l->tx_base);
@@ -213,7 +218,7 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 	if (d > inflight)
 		return;		/* acknowledges nothing we sent: stale */
 	for (uint16_t i = 0; i < d; i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 		if (!s->used)
 			continue;
 		/* An ack is news about a frame only if no sack told of it
@@ -237,7 +242,7 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 		pthread_cond_broadcast(&l->cv);
 	inflight = (uint16_t)(l->tx_next - l->tx_base);
 	if (held && inflight) {	/* the receiver has it but its queue is full */
-		struct link_txslot *s = &l->tx[l->tx_base % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base);
 		if (s->used) {
 			if (!s->sacked && s->tries == 1)
 				estimate(l, s->len, false);
@@ -246,12 +251,12 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 				newest = s->first_stamp;
 		}
 	}
-	for (unsigned i = 0; i < nbits; i++) {
+	for (unsigned i = lo; i < hi && i + 1u < inflight; i++) {
 		uint16_t off = (uint16_t)(1 + i);
 		struct link_txslot *s;
 		if (!(bits[i / 8] & (1u << (i % 8))) || off >= inflight)
 			continue;
-		s = &l->tx[(uint16_t)(l->tx_base + off) % LINK_WINDOW];
+		s = LINK_TX(l, l->tx_base + off);
 		if (s->used) {
 			/* first news of an arrival: an outcome for the size
 			 * estimator now, not in the burst when the gap fills */
@@ -265,9 +270,19 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 		}
 	}
 	/* The stream keeps order: a frame sent before one that arrived is lost.
-	 * Only frames the sack bitmap covers are known not to have arrived. */
-	for (uint16_t i = 0; i < inflight && i <= nbits && link_out_pending(l) < 2 * OUT_HIGH(l); i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+	 * Only frames this ack covers (seq ack, and the bits [lo, hi)) are
+	 * known not to have arrived; what arrived may be known from earlier
+	 * acks (they were sent before this one). */
+	if (newest < l->newest_arrived)
+		newest = l->newest_arrived;
+	l->newest_arrived = newest;
+	for (uint16_t i = 0; i < inflight && link_out_pending(l) < 2 * OUT_HIGH(l); i++) {
+		struct link_txslot *s;
+		if (i && i < lo + 1)
+			i = (uint16_t)(lo + 1);
+		if (i > hi || i >= inflight)
+			break;
+		s = LINK_TX(l, l->tx_base + i);
 		if (s->used && !s->sacked && s->stamp < newest)
 			retransmit(l, s, true);
 	}
@@ -275,10 +290,10 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 
 void link_fill_window(struct link *l)
 {
-	while (l->txq_head && (uint16_t)(l->tx_next - l->tx_base) < LINK_WINDOW &&
+	while (l->txq_head && (uint16_t)(l->tx_next - l->tx_base) < l->cwnd &&
 	       l->tx_bytes < LINK_WINDOW_BYTES && link_out_pending(l) < OUT_HIGH(l)) {
 		struct link_txmsg *m = l->txq_head;
-		struct link_txslot *s = &l->tx[l->tx_next % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_next);
 		size_t left = m->len - m->off;
 		uint32_t n = left < l->cur_payload ? (uint32_t)left : l->cur_payload;
 		struct frame_hdr h = {
@@ -323,10 +338,10 @@ void link_fill_window(struct link *l)
 	}
 	/* how long messages wait for room in the window (a stalled window) */
 	{
-		bool full = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= LINK_WINDOW ||
+		bool full = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= l->cwnd ||
 					    l->tx_bytes >= LINK_WINDOW_BYTES);
 		/* the oldest missing frames get spares before the window stalls */
-		bool filling = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= LINK_WINDOW / 4 * 3 ||
+		bool filling = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= l->cwnd / 4 * 3 ||
 					       l->tx_bytes >= LINK_WINDOW_BYTES / 4 * 3);
 		int64_t now;
 
@@ -350,7 +365,7 @@ void link_send_probe(struct link *l)
 	l->probe_sent_us = l->probe_time[l->probe_seq % 16] = link_now_us();
 	l->probe_out = true;
 	l->st.probes++;
-	link_send_ack(l, FRAME_F_ACKREQ, l->probe_seq);
+	link_send_ack(l, FRAME_F_ACKREQ, l->probe_seq, 1);
 }
 
 /* Every 2 x RTT + 1 ms (2..250 ms) for the tail of a burst. A stalled
@@ -358,6 +373,7 @@ void link_send_probe(struct link *l)
  * on, a probe follows every 1.5 x the line's unqueued RTT (>= 0.5 ms;
  * repeats go out ahead of any queue). */
 #define PROBE_STALL_MIN_US 500
+#define SLOT_SCAN_US       500
 static int64_t probe_interval(const struct link *l)
 {
 	int64_t p = l->have_rtt ? 2 * l->srtt_us + 1000 : RTO_INIT_US / 4;
@@ -410,12 +426,22 @@ int64_t link_run_timers(struct link *l)
 		if (d < next)
 			next = d;
 	}
+	/* The window's timers are scanned at most every SLOT_SCAN_US (a wide
+	 * window has thousands of frames out, and the I/O thread comes here
+	 * after every batch). */
+	if (l->tx_next != l->tx_base && now < l->slot_scan_us) {
+		if (l->slot_scan_us - now < next)
+			next = l->slot_scan_us - now;
+		return next < 0 ? 0 : next;
+	}
+	int64_t before = next;
+	next = SLOT_SCAN_US;
 	/* Tail loss: frames out and nothing newer to reveal a loss -> probe. */
 	if (l->tx_next != l->tx_base) {
 		int64_t pi = probe_interval(l);
 		int64_t oldest = INT64_MAX;
 		for (uint16_t i = 0; i < (uint16_t)(l->tx_next - l->tx_base); i++) {
-			struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+			struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 			if (s->used && !s->sacked && s->sent_us < oldest)
 				oldest = s->sent_us;
 		}
@@ -430,7 +456,7 @@ int64_t link_run_timers(struct link *l)
 		}
 	}
 	for (uint16_t i = 0; i < (uint16_t)(l->tx_next - l->tx_base); i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 		int64_t due;
 		if (!s->used || s->sacked)
 			continue;
@@ -444,5 +470,8 @@ int64_t link_run_timers(struct link *l)
 		if (due - now < next)
 			next = due - now;
 	}
+	l->slot_scan_us = now + (next < 0 ? 0 : next);
+	if (before < next)
+		next = before;
 	return next < 0 ? 0 : next;
 }

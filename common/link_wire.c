@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/link_ack.h"
 #include "common/link_priv.h"
 #include "common/log.h"
 #include "common/version.h"
@@ -140,34 +141,85 @@ uint32_t link_cur_sack(const struct link *l)
 {
 	uint32_t s = 0;
 
-	for (unsigned i = 0; i < 32 && i + 1 < LINK_WINDOW; i++) {
+	for (unsigned i = 0; i < 32 && i + 1 < l->window; i++) {
 		uint16_t seq = (uint16_t)(l->rx_next + 1 + i);
-		if (l->rx[seq % LINK_WINDOW].used)
+		if (LINK_RX(l, seq)->used)
 			s |= 1u << i;
 	}
 	return s;
 }
 
-/* The whole receive window as a bitmap: bit i <-> seq ack + 1 + i. */
-static void full_sack(const struct link *l, uint8_t out[LINK_SACK_BYTES])
+/* The receive window as a bitmap: bit i <-> seq ack + 1 + i, up to the
+ * newest frame held (the rest is zero). */
+static void full_sack(const struct link *l, uint8_t *out, size_t bytes)
 {
-	memset(out, 0, LINK_SACK_BYTES);
-	for (unsigned i = 0; i + 1 < LINK_WINDOW; i++)
-		if (l->rx[(uint16_t)(l->rx_next + 1 + i) % LINK_WINDOW].used)
+	unsigned top = (uint16_t)(l->rx_top - l->rx_next);
+
+	memset(out, 0, bytes);
+	if (top > l->window)
+		top = 0;	/* rx_top fell behind: nothing held after rx_next */
+	for (unsigned i = 0; i + 1 < top; i++)
+		if (LINK_RX(l, l->rx_next + 1 + i)->used)
 			out[i / 8] |= (uint8_t)(1u << (i % 8));
 }
 
-void link_send_ack(struct link *l, uint8_t flags, uint16_t seq)
+/* The wide window's ack: blocks aligned on LINK_ACK_BLOCK seqs (so that
+ * news can be tracked per block), clipped to [ack + 1, window end); the
+ * block holding the newest frame reaches the window's end. */
+static void send_wide_ack(struct link *l, uint8_t flags, uint16_t seq, int copies)
+{
+	uint8_t bm[LINK_WIDE_SACK_BYTES], out[LINK_ACK_HDR_BYTES + LINK_WIDE_SACK_BYTES];
+	unsigned nbits = LINK_WINDOW_WIDE - 1, top = (uint16_t)(l->rx_top - l->rx_next);
+	unsigned base[LINK_WINDOW_WIDE / LINK_ACK_BLOCK + 2], span[LINK_WINDOW_WIDE / LINK_ACK_BLOCK + 2];
+	unsigned nb = 0, b = 0;
+	bool all = flags & (FRAME_F_ECHO | FRAME_F_ACKREQ);
+
+	if (top > l->window)
+		top = 0;
+	full_sack(l, bm, LINK_WIDE_SACK_BYTES);
+	for (unsigned at = 0; at < nbits; b++) {
+		uint16_t s0 = (uint16_t)(l->rx_next + 1 + at);
+		unsigned n = LINK_ACK_BLOCK - s0 % LINK_ACK_BLOCK;
+		uint8_t *dirty = &l->rx_dirty[s0 / LINK_ACK_BLOCK];
+		bool last = at + n >= top;
+
+		if (last)
+			n = nbits - at;
+		if (all || b < 2 || last || *dirty) {
+			base[nb] = at;
+			span[nb++] = n;
+		}
+		*dirty = 0;
+		at += n;
+	}
+	for (int c = 0; c < copies; c++)
+		for (unsigned k = 0; k < nb; k++) {
+			size_t n = link_ack_encode(bm, base[k], span[k], out, sizeof(out));
+			l->st.acks_sent++;
+			l->st.ack_payload_bytes += n;
+			link_send_ctl_seq(l, FRAME_ACK, flags, seq, out, n);
+		}
+}
+
+void link_send_ack(struct link *l, uint8_t flags, uint16_t seq, int copies)
 {
 	uint8_t bm[LINK_SACK_BYTES];
 	size_t n = LINK_SACK_BYTES;
 
-	full_sack(l, bm);
+	if (LINK_RX(l, l->rx_next)->used)
+		flags |= FRAME_F_HELD;	/* seq `ack` is here, waiting for queue room */
+	if (l->window == LINK_WINDOW_WIDE) {
+		send_wide_ack(l, flags, seq, copies);
+		return;
+	}
+	full_sack(l, bm, LINK_SACK_BYTES);
 	while (n > 4 && !bm[n - 1])
 		n--;		/* trailing zeros are implied: short acks survive a bad line */
-	if (l->rx[l->rx_next % LINK_WINDOW].used)
-		flags |= FRAME_F_HELD;	/* seq `ack` is here, waiting for queue room */
-	link_send_ctl_seq(l, FRAME_ACK, flags, seq, bm, n);
+	for (int c = 0; c < copies; c++) {
+		l->st.acks_sent++;
+		l->st.ack_payload_bytes += n;
+		link_send_ctl_seq(l, FRAME_ACK, flags, seq, bm, n);
+	}
 }
 
 void link_send_ctl(struct link *l, uint8_t type, uint8_t flags, const uint8_t *payload, size_t len)

@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <termios.h>
 #include <time.h>
@@ -176,6 +177,7 @@ struct lossy_row {
 	double measured;	/* the host's measured byte error rate */
 	uint64_t bytes, done;
 	double secs;
+	double cpu_s;		/* CPU time of the whole process (both links, relay) */
 	bool finished, ok;
 	uint32_t payload;	/* station's frame payload at the end */
 	uint64_t retrans, resyncs, bad_crc;
@@ -256,6 +258,8 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 
 	if (!mkdtemp(dir) || !(r = relay_new(dir, &ro, &eb)))
 		return -1;
+	/* BENCH_LINK_NARROW=1: both ends as 1.2 peers (the 1024-frame window) */
+	hc.test_narrow_window = sc.test_narrow_window = getenv("BENCH_LINK_NARROW") != NULL;
 	st = link_open(transport_tty_open(relay_path(r, 0), 4000000, &eb), &sc, &eb);
 	host = link_open(transport_tty_open(relay_path(r, 1), 4000000, &eb), &hc, &eb);
 	if (!st || !host || tstation_start(&ts, st, "bench", src) < 0) {
@@ -290,6 +294,8 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	c.relay = r;
 	c.host = host;
 	c.t0 = now_s();
+	struct rusage ru0, ru1;
+	getrusage(RUSAGE_SELF, &ru0);
 	if (limit > 0)
 		pthread_create(&wd, NULL, lossy_watchdog, &c);
 	rc = transfer_download(host, "bench", dst, &o, &res, &eb);
@@ -297,6 +303,9 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	if (limit > 0)
 		pthread_join(wd, NULL);
 	row->secs = c.over ? c.secs : now_s() - c.t0;
+	getrusage(RUSAGE_SELF, &ru1);
+	row->cpu_s = (ru1.ru_utime.tv_sec - ru0.ru_utime.tv_sec) + (ru1.ru_stime.tv_sec - ru0.ru_stime.tv_sec) +
+		     ((ru1.ru_utime.tv_usec - ru0.ru_utime.tv_usec) + (ru1.ru_stime.tv_usec - ru0.ru_stime.tv_usec)) / 1e6;
 	row->bytes = bytes;
 	row->finished = rc == 0 && !c.over;
 	row->done = row->finished ? bytes : c.done;
@@ -320,9 +329,9 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	row->resyncs = hs.resyncs;
 	row->bad_crc = hs.bad_crc;
 	if (getenv("BENCH_LINK_DEBUG"))
-		fprintf(stderr, "  rate %g: station retrans %llu (fast %llu) frames_sent %llu bytes_sent %llu; host retrans %llu "
-			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u; window full %.0f ms of %.0f, spare copies %llu\n",
-			rate, (unsigned long long)ss.retransmissions, (unsigned long long)ss.fast_retransmissions,
+		fprintf(stderr, "  rate %g: %.2f s, cpu %.2f s; station retrans %llu (fast %llu) frames_sent %llu bytes_sent %llu; host retrans %llu "
+			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u; window full %.0f ms of %.0f, spare copies %llu; window %u/%u frames, acks %llu/%llu sent (mean %.0f/%.0f payload bytes), %llu/%llu received, %llu/%llu undecodable; writes %llu/%llu\n",
+			rate, row->secs, row->cpu_s, (unsigned long long)ss.retransmissions, (unsigned long long)ss.fast_retransmissions,
 			(unsigned long long)ss.frames_sent, (unsigned long long)ss.bytes_sent,
 			(unsigned long long)hs.retransmissions, (unsigned long long)hs.frames_sent,
 			(unsigned long long)hs.frames_received, (unsigned long long)hs.duplicates_dropped,
@@ -332,7 +341,13 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 			(unsigned long long)ss.frames_received, (unsigned long long)ss.probes,
 			(unsigned long long)hs.probes, (unsigned long long)ss.stalled_frames,
 			(unsigned long long)hs.stalled_frames, ss.srtt_us, hs.srtt_us,
-			ss.window_full_us / 1e3, row->secs * 1e3, (unsigned long long)ss.spare_copies);
+			ss.window_full_us / 1e3, row->secs * 1e3, (unsigned long long)ss.spare_copies,
+			ss.window, hs.window, (unsigned long long)ss.acks_sent, (unsigned long long)hs.acks_sent,
+			ss.acks_sent ? (double)ss.ack_payload_bytes / ss.acks_sent : 0,
+			hs.acks_sent ? (double)hs.ack_payload_bytes / hs.acks_sent : 0,
+			(unsigned long long)ss.acks_received, (unsigned long long)hs.acks_received,
+			(unsigned long long)ss.bad_acks, (unsigned long long)hs.bad_acks,
+			(unsigned long long)ss.writes, (unsigned long long)hs.writes);
 	tstation_stop(&ts);
 	link_close(host);
 	link_close(st);

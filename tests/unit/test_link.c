@@ -356,6 +356,12 @@ static void test_bad_messages_and_sequence(void **state)
 	assert_int_equal(msg_decode(buf, (size_t)n, &m, &eb), 0);
 	assert_int_equal(m.u.hello.session, 0x10004242);
 	assert_int_equal(m.u.hello.max_payload, FRAME_MAX_PAYLOAD);
+	/* the station offers the wide window; this peer (caps 0, as a 1.2 one)
+	 * does not, so the session keeps 1024 frames */
+	assert_true(m.u.hello.caps & LINK_CAP_WIDE);
+	link_get_stats(st, &s);
+	assert_int_equal(s.window, LINK_WINDOW);
+	printf("checked: a peer without LINK_CAP_WIDE gets the %u-frame window\n", s.window);
 
 	/* seq 0: an unknown message type as a request -> ERROR UNSUPPORTED */
 	uint8_t unk[] = { 0x7F, 5, 0, 0, 0, 1, 2, 3 };
@@ -427,6 +433,97 @@ static void test_bad_messages_and_sequence(void **state)
  * (flips, losses, extra bytes) into a stream of frames of mixed sizes:
  * within 25 % up to 3e-3; at 3e-2 (most frames damaged, several errors in
  * one, neighbours merged) it reads low but keeps the order of magnitude. */
+/* A peer that offers LINK_CAP_WIDE: frames up to 8191 ahead are held,
+ * the pure ACKs are compact blocks (PROTOCOL.md "Wide window"), and a
+ * message whose frames came in any order is delivered whole. */
+static void test_wide_window(void **state)
+{
+	int sv[2];
+	struct errbuf eb = { { 0 } };
+	struct link_config sc = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	struct link *st;
+	struct raw r;
+	struct msg hello = MSG_INIT(HELLO), m, ping = MSG_INIT(PING), *got;
+	uint8_t buf[4096], want[8 + 59] = { 0xff, 0x05, 0x00, 0x1a }, pad[1984], *enc;
+	struct link_stats s;
+	long n;
+	bool seen = false;
+
+	(void)state;
+	assert_int_equal(socketpair(AF_UNIX, SOCK_STREAM, 0, sv), 0);
+	st = link_open(transport_fd_new(sv[0], sv[0], "station"), &sc, &eb);
+	assert_non_null(st);
+	r.fd = sv[1];
+	r.dec = frame_decoder_new();
+	r.session = 0x4343;
+	hello.u.hello.proto_major = PROTO_MAJOR;
+	hello.u.hello.proto_minor = PROTO_MINOR;
+	hello.u.hello.table_hash = msg_table_hash();
+	hello.u.hello.role = MSG_ROLE_HOST;
+	hello.u.hello.caps = LINK_CAP_WIDE;
+	hello.u.hello.max_payload = 4096;
+	hello.u.hello.session = 0x20004343;
+	hello.u.hello.firmware = "raw";
+	n = msg_encode(&hello, buf, sizeof(buf), &eb);
+	assert_true(n > 0);
+	raw_send(&r, FRAME_SYN, 0, 0, buf, (size_t)n);
+	n = raw_expect(&r, FRAME_SYNACK, buf, sizeof(buf));
+	assert_true(n > 0);
+	assert_int_equal(msg_decode(buf, (size_t)n, &m, &eb), 0);
+	assert_true(m.u.hello.caps & LINK_CAP_WIDE);
+	link_get_stats(st, &s);
+	assert_int_equal(s.window, LINK_WINDOW_WIDE);
+
+	/* a 2001-byte PING, one byte per frame; the last one (seq 2000, past
+	 * a 1024-frame window) first */
+	for (unsigned i = 0; i < sizeof(pad); i++)
+		pad[i] = (uint8_t)(i * 13);
+	ping.req_id = 77;
+	ping.u.ping.nonce = 0xfeedull;
+	ping.u.ping.pad.data = pad;
+	ping.u.ping.pad.len = sizeof(pad);
+	n = msg_encode_alloc(&ping, &enc, &eb);
+	assert_int_equal(n, 2001);
+	raw_send(&r, FRAME_DATA, 2000, 0, enc + 2000, 1);
+	/* its ack block: seqs 1536.. (offset 1535) to the window's end
+	 * (span 6656), a 59-byte bitmap whose only bit is offset 464 */
+	want[8 + 58] = 0x01;
+	for (int i = 0; i < 8 && !seen; i++) {
+		n = raw_expect(&r, FRAME_ACK, buf, sizeof(buf));
+		assert_true(n > 0);
+		if (n >= 2 && buf[0] == 0xff && buf[1] == 0x05) {
+			assert_int_equal(n, sizeof(want));
+			assert_memory_equal(buf, want, sizeof(want));
+			seen = true;
+		}
+	}
+	assert_true(seen);
+	printf("checked: seq 2000 held and acked in the block the protocol gives (%zu bytes)\n", sizeof(want));
+	for (uint16_t q = 0; q < 2000; q++)
+		raw_send(&r, FRAME_DATA, q, FRAME_F_MORE, enc + q, 1);
+	assert_int_equal(link_recv(st, &got, 5000), 0);
+	assert_int_equal(got->type, MSG_PING);
+	assert_int_equal(got->req_id, 77);
+	assert_true(got->u.ping.nonce == 0xfeedull);
+	assert_int_equal(got->u.ping.pad.len, sizeof(pad));
+	assert_memory_equal(got->u.ping.pad.data, pad, sizeof(pad));
+	msg_free(got);
+	/* 2001 + 8192 is past the wide window too */
+	raw_send(&r, FRAME_DATA, 2001 + LINK_WINDOW_WIDE, 0, enc, 1);
+	raw_send(&r, FRAME_DATA, 2001, 0, (const uint8_t[]){ MSG_STATUS_GET, 9, 0, 0, 0 }, 5);
+	assert_int_equal(link_recv(st, &got, 5000), 0);
+	assert_int_equal(got->type, MSG_STATUS_GET);
+	msg_free(got);
+	link_get_stats(st, &s);
+	assert_int_equal(s.out_of_window, 1);
+	printf("checked: a 2001-frame message delivered whole after its last frame came first; "
+	       "seq 2001 + %u out of the window\n", LINK_WINDOW_WIDE);
+	free(enc);
+	frame_decoder_free(r.dec);
+	link_close(st);
+	close(sv[1]);
+}
+
 static void test_error_rate_estimate(void **state)
 {
 	static const double rates[] = { 3e-4, 3e-3, 3e-2 };
@@ -523,6 +620,7 @@ int main(void)
 		cmocka_unit_test(test_refuse_incompatible),
 		cmocka_unit_test(test_refuse_malformed_static_key),
 		cmocka_unit_test(test_bad_messages_and_sequence),
+		cmocka_unit_test(test_wide_window),
 		cmocka_unit_test(test_error_rate_estimate),
 		cmocka_unit_test(test_send_without_session),
 	};

@@ -10,6 +10,8 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "common/link.h"
+#include "common/link_ack.h"
 #include "common/msg.h"
 
 static char strbuf[16][70000];	/* one per field: no message has more */
@@ -373,6 +375,72 @@ static void test_golden_bytes(void **state)
 	       "without its NUL refused\n");
 }
 
+/* The wide window's ACK blocks (PROTOCOL.md section 2, "Wide window"):
+ * golden bytes written by hand from the table there. */
+static void ack_golden(const unsigned *arrived, size_t na, unsigned base, unsigned span, const char *hex,
+		       const char *what)
+{
+	uint8_t bits[LINK_WINDOW_WIDE / 8] = { 0 }, back[LINK_WINDOW_WIDE / 8], want[64], got[1100];
+	size_t n, len;
+	unsigned lo = 0, hi = 0;
+
+	for (size_t i = 0; i < na; i++)
+		bits[arrived[i] / 8] |= (uint8_t)(1u << (arrived[i] % 8));
+	hexbytes(hex, want, &n);
+	len = link_ack_encode(bits, base, span, got, sizeof(got));
+	printf("checked: ACK block %s encodes to the %zu bytes PROTOCOL.md gives (%zu)\n", what, n, len);
+	assert_int_equal(len, n);
+	assert_memory_equal(got, want, n);
+	memset(back, 0xEE, sizeof(back));
+	assert_int_equal(link_ack_decode(want, n, back, LINK_WINDOW_WIDE - 1, &lo, &hi), 0);
+	assert_int_equal(lo, base);
+	assert_int_equal(hi, base + span);
+	for (unsigned i = base; i < base + span; i++)
+		assert_int_equal(back[i / 8] >> (i % 8) & 1, bits[i / 8] >> (i % 8) & 1);
+}
+
+static void test_ack_golden_bytes(void **state)
+{
+	static const unsigned a1[] = { 0, 1, 2, 4, 5, 6, 8, 9, 12, 13 };
+	unsigned a2[99], a3[297], n2 = 0, n3 = 0, lo, hi;
+	uint8_t buf[64], bits[LINK_WINDOW_WIDE / 8];
+	size_t n;
+
+	(void)state;
+	for (unsigned i = 0; i < 100; i++)
+		if (i != 40)
+			a2[n2++] = i;
+	for (unsigned i = 0; i < 300; i++)
+		if (i != 5 && i != 6 && i != 200)
+			a3[n3++] = i;
+	/* dense: the bitmap is shortest (split 0, no holes), trailing zeros left out */
+	ack_golden(a1, 10, 0, 8191, "0000" "ff1f" "0000" "0000" "77" "33", "dense (bitmap)");
+	/* sparse: one hole listed, no bitmap */
+	ack_golden(a2, n2, 0, 512, "0000" "0002" "6400" "0100" "28", "sparse (hole list)");
+	/* hole distances minus 1 as LEB128: 5, 6 -> 0, 200 -> 193 = c1 01 */
+	ack_golden(a3, n3, 0, 512, "0000" "0002" "2c01" "0300" "05" "00" "c101", "LEB128 hole distances");
+	/* an empty window: nothing after the ack arrived */
+	ack_golden(NULL, 0, 0, 8191, "0000" "ff1f" "0000" "0000", "empty");
+	/* refused: short, a block past the window, holes out of order or past
+	 * split, a bitmap bit past the block, a hole list cut short */
+	static const char *bad[] = {
+		"0000ff1f0000",			/* 6 bytes */
+		"0000" "0020" "0000" "0000",	/* span 8192 > 8191 */
+		"0000" "0000" "0000" "0000",	/* span 0 */
+		"0000" "0002" "6400" "0100" "64",	/* hole 100 not below split 100 */
+		"0000" "0002" "6400" "0200",	/* 2 holes, none given */
+		"0000" "0200" "0000" "0000" "04",	/* bit 2 of a 2-frame block */
+		"0000" "0002" "6400" "0100" "80",	/* LEB128 cut short */
+	};
+	for (size_t k = 0; k < sizeof(bad) / sizeof(bad[0]); k++) {
+		hexbytes(bad[k], buf, &n);
+		memset(bits, 0x5A, sizeof(bits));
+		assert_int_equal(link_ack_decode(buf, n, bits, LINK_WINDOW_WIDE - 1, &lo, &hi), -EBADMSG);
+		assert_int_equal(bits[0], 0x5A);	/* nothing changed */
+	}
+	printf("checked: %zu malformed ACK blocks refused, the bitmap untouched\n", sizeof(bad) / sizeof(bad[0]));
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -382,6 +450,7 @@ int main(void)
 		cmocka_unit_test(test_table_hash_and_document),
 		cmocka_unit_test(test_scan_id_over_limit),
 		cmocka_unit_test(test_golden_bytes),
+		cmocka_unit_test(test_ack_golden_bytes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
