@@ -109,6 +109,8 @@ struct link_stats {
 	uint64_t bad_header, oversize, resyncs, garbage_bytes;
 	uint64_t retransmissions;	/* DATA frames sent again (all causes) */
 	uint64_t fast_retransmissions;	/* of which triggered by sack */
+	uint64_t retrans_bytes;		/* their bytes on the wire (pieces included) */
+	uint64_t piece_frames;		/* PIECE frames sent (repeats of frames cut larger) */
 	uint64_t probes;		/* tail-loss probes sent (ACKREQ) */
 	uint64_t window_full_us;	/* time messages waited for a full send window */
 	uint64_t spare_copies;		/* of the retransmissions: sent into a stalled window */

@@ -18,6 +18,17 @@ static void set_bit(uint8_t *b, unsigned i, int v)
 		b[i / 8] &= (uint8_t)~(1u << (i % 8));
 }
 
+/* Clears bits [lo, hi): the ends bit by bit, the bytes between at once. */
+static void clear_bits(uint8_t *b, unsigned lo, unsigned hi)
+{
+	while (lo < hi && lo % 8)
+		set_bit(b, lo++, 0);
+	while (hi > lo && hi % 8)
+		set_bit(b, --hi, 0);
+	if (hi > lo)
+		memset(b + lo / 8, 0, (hi - lo) / 8);
+}
+
 static unsigned leb_len(unsigned v)
 {
 	return v < 0x80 ? 1 : v < 0x4000 ? 2 : 3;
@@ -34,9 +45,17 @@ size_t link_ack_encode(const uint8_t *bits, unsigned base, unsigned span, uint8_
 	unsigned top = 0, split = 0, best, holes = 0, cost = 0, prev = 0, nholes = 0;
 	size_t n = LINK_ACK_HDR_BYTES;
 
-	for (unsigned i = 0; i < span; i++)
-		if (bit(bits, base + i))
-			top = i + 1;	/* the bitmap's trailing zeros are left out */
+	/* the bitmap's trailing zeros are left out; a block reaching the
+	 * window's end is mostly zeros: skip them a byte at a time */
+	for (top = span; top > 0; top--) {
+		unsigned j = base + top - 1;
+		if (j % 8 == 7 && top >= 8 && !bits[j / 8]) {
+			top -= 7;
+			continue;
+		}
+		if (bit(bits, j))
+			break;
+	}
 	/* cost(s) = hole list of [0, s) + bitmap of [s, top) */
 	best = (top + 7) / 8;
 	for (unsigned s = 1; s <= top; s++) {
@@ -115,8 +134,7 @@ int link_ack_decode(const uint8_t *p, size_t n, uint8_t *bits, unsigned nbits, u
 			if ((p[k] >> b & 1) && split + (k - off) * 8 + b >= span)
 				return -EBADMSG;
 	/* [0, split) arrived but the listed holes; then the bitmap; zeros */
-	for (unsigned i = 0; i < span; i++)
-		set_bit(bits, base + i, 0);
+	clear_bits(bits, base, base + span);
 	off = LINK_ACK_HDR_BYTES;
 	for (unsigned h = 0, at = 0; h <= nholes; h++) {
 		unsigned v = 0, shift = 0, end;

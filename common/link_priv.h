@@ -97,6 +97,8 @@ struct link {
 	/* frame size estimator: outcomes of recent frames (decayed) */
 	double est_ok_bytes, est_lost_bytes, est_lost;
 	unsigned est_n;
+	int64_t est_loss_us;		/* time of the latest loss outcome */
+	int64_t est_period_us;		/* start of the current period */
 	/* probes: an ACKREQ whose echo proves what was sent before it arrived or was lost */
 	uint16_t probe_seq;		/* of the latest probe */
 	uint64_t probe_stamp[16];	/* by seq % 16, for echoes of recent probes */

@@ -72,19 +72,37 @@ static void estimate(struct link *l, size_t frame_bytes, bool lost)
 	uint32_t cap;
 
 	if (lost) {
+		l->est_loss_us = link_now_us();
 		l->est_lost += 1;
 		l->est_lost_bytes += (double)frame_bytes;
 	} else {
 		l->est_ok_bytes += (double)frame_bytes;
 	}
-	if (++l->est_n < EST_PERIOD)
+	/* A period is 32 outcomes and at least one round trip: an ack can
+	 * bring hundreds of arrivals at once (a hole filled, a block of news)
+	 * and the losses among them come with the same ack, after them;
+	 * ending (and halving) periods inside that burst would forget them. */
+	if (++l->est_n < EST_PERIOD || (l->have_rtt && link_now_us() - l->est_period_us < l->srtt_us))
 		return;
+	l->est_period_us = link_now_us();
 	cap = link_initial_payload(l, l->peer.max_payload);
-	if (l->est_lost < 0.5) {
+	/* Doubling needs a line without loss for a while, not only a period:
+	 * one ack can bring hundreds of arrivals at once (a hole filled, a
+	 * block of news) and end several periods before the losses among
+	 * them are counted. */
+	if (l->est_lost < 0.5 && (!l->est_loss_us || link_now_us() - l->est_loss_us > 2 * l->srtt_us + 2000)) {
 		n = 2.0 * l->cur_payload;
+	} else if (l->est_lost < 0.5) {
+		n = l->cur_payload;
 	} else {
 		q = l->est_lost / (l->est_ok_bytes + l->est_lost_bytes);
 		n = sqrt(FRAME_COST_BYTES / q);
+		/* growth by half at most per period under loss: one period's
+		 * figures can be off (a burst of arrivals before its losses),
+		 * and every frame cut larger than the size that follows is
+		 * resent in pieces */
+		if (n > 1.5 * l->cur_payload)
+			n = 1.5 * l->cur_payload;
 	}
 	if (n > cap)
 		n = cap;
@@ -138,6 +156,8 @@ static int send_pieces(struct link *l, struct link_txslot *s)
 			free(buf);
 			return -ENOMEM;
 		}
+		l->st.retrans_bytes += (uint64_t)k;
+		l->st.piece_frames++;
 	}
 	free(buf);
 	return 0;
@@ -150,13 +170,14 @@ static void resend(struct link *l, struct link_txslot *s, bool lost)
 	if (lost)
 		estimate(l, s->len, true);
 	s->spared = !lost;
-	if (s->len - FRAME_OVERHEAD > l->cur_payload && s->len - FRAME_OVERHEAD > FRAME_PIECE_UNIT) {
+	if (s->len - FRAME_OVERHEAD > 2 * l->cur_payload && s->len - FRAME_OVERHEAD > FRAME_PIECE_UNIT) {
 		if (send_pieces(l, s) < 0)
 			return;
 	} else {
 		frame_refresh_ack(s->frame, link_cur_ack(l), link_cur_sack(l));
 		if (link_out_append_repeat(l, s->frame, s->len) < 0)
 			return;
+		l->st.retrans_bytes += s->len;
 	}
 	l->ack_pending = false;
 	s->tries++;

@@ -23,7 +23,8 @@
 #include "common/msg_table.h"
 
 #define PROTO_MAJOR   1
-#define PROTO_MINOR   2	/* 1.2: HELLO static_key (a new table: 1.0/1.1 peers refuse it) */
+#define PROTO_MINOR   3	/* 1.2: HELLO static_key (a new table: 1.0/1.1 peers refuse it);
+			 * 1.3: the wide window (HELLO caps bit 1; 1.2 peers keep 1024 frames) */
 
 /* Largest encoded message (a 4 MiB SCAN_DATA blob plus its fields). */
 #define MSG_MAX_BYTES (4u * 1024 * 1024 + 4096)

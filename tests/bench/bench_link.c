@@ -330,7 +330,7 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	row->bad_crc = hs.bad_crc;
 	if (getenv("BENCH_LINK_DEBUG"))
 		fprintf(stderr, "  rate %g: %.2f s, cpu %.2f s; station retrans %llu (fast %llu) frames_sent %llu bytes_sent %llu; host retrans %llu "
-			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u; window full %.0f ms of %.0f, spare copies %llu; window %u/%u frames, acks %llu/%llu sent (mean %.0f/%.0f payload bytes), %llu/%llu received, %llu/%llu undecodable; writes %llu/%llu\n",
+			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u; window full %.0f ms of %.0f, spare copies %llu; window %u/%u frames, acks %llu/%llu sent (mean %.0f/%.0f payload bytes), %llu/%llu received, %llu/%llu undecodable; writes %llu/%llu; station repeats %llu bytes, %llu pieces\n",
 			rate, row->secs, row->cpu_s, (unsigned long long)ss.retransmissions, (unsigned long long)ss.fast_retransmissions,
 			(unsigned long long)ss.frames_sent, (unsigned long long)ss.bytes_sent,
 			(unsigned long long)hs.retransmissions, (unsigned long long)hs.frames_sent,
@@ -347,7 +347,8 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 			hs.acks_sent ? (double)hs.ack_payload_bytes / hs.acks_sent : 0,
 			(unsigned long long)ss.acks_received, (unsigned long long)hs.acks_received,
 			(unsigned long long)ss.bad_acks, (unsigned long long)hs.bad_acks,
-			(unsigned long long)ss.writes, (unsigned long long)hs.writes);
+			(unsigned long long)ss.writes, (unsigned long long)hs.writes,
+			(unsigned long long)ss.retrans_bytes, (unsigned long long)ss.piece_frames);
 	tstation_stop(&ts);
 	link_close(host);
 	link_close(st);
