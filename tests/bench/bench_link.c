@@ -5,7 +5,11 @@
  * then downloads through the fault
  * relay at byte error rates 1e-4, 1e-3 and 1e-2 (flip + drop + duplicate,
  * each at that rate) as a fraction of the clean relay in the same run, with
- * goals asserted; writes a JSON report. */
+ * goals asserted, and per lossy row the window, how long it stood full,
+ * the host's acks (count, mean size, share that arrived), the station's
+ * wire bytes and the process's CPU time; writes a JSON report.
+ * BENCH_LINK_NARROW=1 runs the lossy rows with both ends as 1.2 peers
+ * (the 1024-frame window and bitmap acks), for comparison. */
 #include <errno.h>
 #include <math.h>
 #include <fcntl.h>
@@ -178,6 +182,12 @@ struct lossy_row {
 	uint64_t bytes, done;
 	double secs;
 	double cpu_s;		/* CPU time of the whole process (both links, relay) */
+	uint32_t window;	/* the station's negotiated window (frames) */
+	double window_full;	/* fraction of the time messages waited for window room */
+	uint64_t acks_sent;	/* the host's pure ACK frames (blocks) */
+	double ack_bytes;	/* their mean payload */
+	double acks_arrived;	/* fraction of them the station received intact */
+	uint64_t wire_bytes;	/* the station's bytes on the wire */
 	bool finished, ok;
 	uint32_t payload;	/* station's frame payload at the end */
 	uint64_t retrans, resyncs, bad_crc;
@@ -326,6 +336,12 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	row->measured = hs.line_error_rate;
 	row->payload = ss.cur_payload;
 	row->retrans = ss.retransmissions + hs.retransmissions;
+	row->window = ss.window ? ss.window : hs.window;
+	row->window_full = row->secs > 0 ? ss.window_full_us / 1e6 / row->secs : 0;
+	row->acks_sent = hs.acks_sent;
+	row->ack_bytes = hs.acks_sent ? (double)hs.ack_payload_bytes / hs.acks_sent : 0;
+	row->acks_arrived = hs.acks_sent ? (double)ss.acks_received / hs.acks_sent : 0;
+	row->wire_bytes = ss.bytes_sent;
 	row->resyncs = hs.resyncs;
 	row->bad_crc = hs.bad_crc;
 	if (getenv("BENCH_LINK_DEBUG"))
@@ -439,9 +455,13 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 				 "goal %.2f (measured error rate %.2g)", w->ratio, w->goal, w->measured);
 			bad = 1;
 		}
-		printf("lossy %g: %.2f MiB/s (clean %.2f), %s; payload %u, %llu retransmissions, %llu resyncs\n",
+		printf("lossy %g: %.2f MiB/s (clean %.2f), %s; payload %u, %llu retransmissions, %llu resyncs; "
+		       "window %u frames, full %.0f %% of the time; %llu acks of %.0f bytes, %.0f %% arrived; "
+		       "%.1f MB on the wire, cpu %.2f s\n",
 		       w->rate, w->mib_s, w->clean_mib_s, w->verdict, w->payload, (unsigned long long)w->retrans,
-		       (unsigned long long)w->resyncs);
+		       (unsigned long long)w->resyncs, w->window, 100 * w->window_full,
+		       (unsigned long long)w->acks_sent, w->ack_bytes, 100 * w->acks_arrived, w->wire_bytes / 1e6,
+		       w->cpu_s);
 	}
 	unlink(src);
 	return bad;
@@ -538,12 +558,16 @@ int main(int argc, char **argv)
 		fprintf(f, "    { \"flip_drop_dup_rate\": %g, \"mib_s\": %.3f, \"ratio\": %.4f, \"goal_ratio\": %g, "
 			"\"clean_mib_s\": %.3f, \"bytes\": %llu, \"done\": %llu, \"seconds\": %.1f, \"finished\": %s, "
 			"\"measured_error_rate\": %.3g, \"final_payload\": %u, \"retransmissions\": %llu, "
-			"\"host_resyncs\": %llu, \"ok\": %s, \"verdict\": \"%s\" }%s\n",
+			"\"host_resyncs\": %llu, \"window_frames\": %u, \"window_full_fraction\": %.3f, "
+			"\"host_acks\": %llu, \"ack_mean_bytes\": %.1f, \"acks_arrived_fraction\": %.3f, "
+			"\"station_wire_bytes\": %llu, \"cpu_s\": %.2f, \"ok\": %s, \"verdict\": \"%s\" }%s\n",
 			lr[i].rate, lr[i].mib_s, lr[i].ratio, lr[i].goal, lr[i].clean_mib_s,
 			(unsigned long long)lr[i].bytes,
 			(unsigned long long)lr[i].done, lr[i].secs, lr[i].finished ? "true" : "false",
 			lr[i].measured, lr[i].payload, (unsigned long long)lr[i].retrans,
-			(unsigned long long)lr[i].resyncs, lr[i].ok ? "true" : "false", lr[i].verdict,
+			(unsigned long long)lr[i].resyncs, lr[i].window, lr[i].window_full,
+			(unsigned long long)lr[i].acks_sent, lr[i].ack_bytes, lr[i].acks_arrived,
+			(unsigned long long)lr[i].wire_bytes, lr[i].cpu_s, lr[i].ok ? "true" : "false", lr[i].verdict,
 			i < 2 ? "," : "");
 	fprintf(f, "  ],\n  \"lossy_ok\": %s,\n", lossy_bad ? "false" : "true");
 	fprintf(f, "  \"pty_ok\": %s,\n  \"socket_ok\": %s,\n  \"overhead_ok\": %s,\n  \"errors\": %d\n}\n",

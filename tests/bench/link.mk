@@ -5,7 +5,8 @@
 # (goals asserted: exits non-zero when one is missed); writes
 # $(BUILDDIR)/bench/link.json. BENCH_LINK_LOSSY_ONLY=1 runs only the lossy
 # rows, BENCH_LINK_LOSSY_MIB=N shortens them, BENCH_LINK_DEBUG=1 prints
-# both links' counters per row.
+# both links' counters per row, BENCH_LINK_NARROW=1 uses the 1024-frame
+# window of a protocol 1.2 peer.
 
 BENCHES += link
 BENCH_LINK := $(BUILDDIR)/bench/bench_link
