@@ -62,10 +62,12 @@ static int64_t base_rto(const struct link *l)
  * period without loss doubles the size. */
 #define EST_PERIOD 32
 /* What a frame costs beyond its payload, in bytes: its framing, and as much
- * again three times over for handling it (a write, a read, an ack, a CRC
- * pass). The optimum is flat: twice sqrt(h/q) loses ~5 % of the line's
- * goodput to errors and halves the frames to handle on a fast line. */
-#define FRAME_COST_BYTES (4.0 * (FRAME_OVERHEAD + MSG_HDR_BYTES))
+ * again for handling it (a write, a read, an ack, a CRC pass). The optimum
+ * is flat: sqrt(2) x sqrt(h/q) loses little of the line's goodput to errors
+ * and cuts the frames to handle on a fast line. (With 4 x the framing, the
+ * frames of a 1e-3 flip+drop+dup line settled near 170 bytes and cost 38 MB
+ * on the wire per 16 MiB, against 32.5 MB at 110 bytes and less CPU.) */
+#define FRAME_COST_BYTES (2.0 * (FRAME_OVERHEAD + MSG_HDR_BYTES))
 static void estimate(struct link *l, size_t frame_bytes, bool lost)
 {
 	double q, n;
