@@ -62,35 +62,60 @@ static int64_t base_rto(const struct link *l)
  * period without loss doubles the size. */
 #define EST_PERIOD 32
 /* What a frame costs beyond its payload, in bytes: its framing, and as much
- * again three times over for handling it (a write, a read, an ack, a CRC
- * pass). The optimum is flat: twice sqrt(h/q) loses ~5 % of the line's
- * goodput to errors and halves the frames to handle on a fast line. */
-#define FRAME_COST_BYTES (4.0 * (FRAME_OVERHEAD + MSG_HDR_BYTES))
+ * again for handling it (a write, a read, an ack, a CRC pass). The optimum
+ * is flat: sqrt(2) x sqrt(h/q) loses little of the line's goodput to errors
+ * and cuts the frames to handle on a fast line. (With 4 x the framing, the
+ * frames of a 1e-3 flip+drop+dup line settled near 170 bytes and cost 38 MB
+ * on the wire per 16 MiB, against 32.5 MB at 110 bytes and less CPU.) */
+#define FRAME_COST_BYTES (2.0 * (FRAME_OVERHEAD + MSG_HDR_BYTES))
 static void estimate(struct link *l, size_t frame_bytes, bool lost)
 {
 	double q, n;
 	uint32_t cap;
 
 	if (lost) {
+		l->est_loss_us = link_now_us();
 		l->est_lost += 1;
 		l->est_lost_bytes += (double)frame_bytes;
 	} else {
 		l->est_ok_bytes += (double)frame_bytes;
 	}
-	if (++l->est_n < EST_PERIOD)
+	/* A period is 32 outcomes and at least one round trip: an ack can
+	 * bring hundreds of arrivals at once (a hole filled, a block of news)
+	 * and the losses among them come with the same ack, after them;
+	 * ending (and halving) periods inside that burst would forget them. */
+	if (++l->est_n < EST_PERIOD || (l->have_rtt && link_now_us() - l->est_period_us < l->srtt_us))
 		return;
+	l->est_period_us = link_now_us();
 	cap = link_initial_payload(l, l->peer.max_payload);
-	if (l->est_lost < 0.5) {
+	/* Doubling needs a line without loss for a while, not only a period:
+	 * one ack can bring hundreds of arrivals at once (a hole filled, a
+	 * block of news) and end several periods before the losses among
+	 * them are counted. */
+	if (l->est_lost < 0.5 && (!l->est_loss_us || link_now_us() - l->est_loss_us > 2 * l->srtt_us + 2000)) {
 		n = 2.0 * l->cur_payload;
+	} else if (l->est_lost < 0.5) {
+		n = l->cur_payload;
 	} else {
 		q = l->est_lost / (l->est_ok_bytes + l->est_lost_bytes);
 		n = sqrt(FRAME_COST_BYTES / q);
+		/* growth by half at most per period under loss: one period's
+		 * figures can be off (a burst of arrivals before its losses),
+		 * and every frame cut larger than the size that follows is
+		 * resent in pieces */
+		if (n > 1.5 * l->cur_payload)
+			n = 1.5 * l->cur_payload;
 	}
 	if (n > cap)
 		n = cap;
 	if (n < LINK_FLOOR_PAYLOAD)
 		n = LINK_FLOOR_PAYLOAD;
 	l->cur_payload = (uint32_t)n;
+	/* a wide window opens once the frame size has followed the line for
+	 * a few periods: thousands of frames cut too large for a bad line
+	 * would all be lost and cost their bytes again as pieces */
+	if (l->cwnd < l->window)
+		l->cwnd = l->cwnd * 2 > l->window ? l->window : (uint16_t)(l->cwnd * 2);
 	l->est_n = 0;
 	l->est_ok_bytes /= 2;
 	l->est_lost_bytes /= 2;
@@ -133,6 +158,8 @@ static int send_pieces(struct link *l, struct link_txslot *s)
 			free(buf);
 			return -ENOMEM;
 		}
+		l->st.retrans_bytes += (uint64_t)k;
+		l->st.piece_frames++;
 	}
 	free(buf);
 	return 0;
@@ -145,13 +172,14 @@ static void resend(struct link *l, struct link_txslot *s, bool lost)
 	if (lost)
 		estimate(l, s->len, true);
 	s->spared = !lost;
-	if (s->len - FRAME_OVERHEAD > l->cur_payload && s->len - FRAME_OVERHEAD > FRAME_PIECE_UNIT) {
+	if (s->len - FRAME_OVERHEAD > 2 * l->cur_payload && s->len - FRAME_OVERHEAD > FRAME_PIECE_UNIT) {
 		if (send_pieces(l, s) < 0)
 			return;
 	} else {
 		frame_refresh_ack(s->frame, link_cur_ack(l), link_cur_sack(l));
 		if (link_out_append_repeat(l, s->frame, s->len) < 0)
 			return;
+		l->st.retrans_bytes += s->len;
 	}
 	l->ack_pending = false;
 	s->tries++;
@@ -187,7 +215,7 @@ static void send_spares(struct link *l)
 	if (l->est_lost < 0.5 || l->cur_payload > SLOT_KEEP_BYTES)
 		return;		/* no loss seen lately, or frames too big to copy freely */
 	for (uint16_t i = 0, n = 0; i < inflight && n < SPARE_FRAMES && link_out_pending(l) < OUT_HIGH(l); i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 		if (!s->used || s->sacked)
 			continue;
 		n++;
@@ -203,8 +231,8 @@ static void send_spares(struct link *l)
 
 
 /* newest: a stamp known to have arrived (a probe's), or 0. */
-void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbits, uint64_t newest,
-		 bool held)
+void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned lo, unsigned hi,
+		 uint64_t newest, bool held)
 {
 	uint16_t inflight = (uint16_t)(l->tx_next - l->tx_base);
 	uint16_t d = (uint16_t)(ack - l->tx_base);
@@ -213,7 +241,7 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 	if (d > inflight)
 		return;		/* acknowledges nothing we sent: stale */
 	for (uint16_t i = 0; i < d; i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 		if (!s->used)
 			continue;
 		/* An ack is news about a frame only if no sack told of it
@@ -237,7 +265,7 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 		pthread_cond_broadcast(&l->cv);
 	inflight = (uint16_t)(l->tx_next - l->tx_base);
 	if (held && inflight) {	/* the receiver has it but its queue is full */
-		struct link_txslot *s = &l->tx[l->tx_base % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base);
 		if (s->used) {
 			if (!s->sacked && s->tries == 1)
 				estimate(l, s->len, false);
@@ -246,12 +274,12 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 				newest = s->first_stamp;
 		}
 	}
-	for (unsigned i = 0; i < nbits; i++) {
+	for (unsigned i = lo; i < hi && i + 1u < inflight; i++) {
 		uint16_t off = (uint16_t)(1 + i);
 		struct link_txslot *s;
 		if (!(bits[i / 8] & (1u << (i % 8))) || off >= inflight)
 			continue;
-		s = &l->tx[(uint16_t)(l->tx_base + off) % LINK_WINDOW];
+		s = LINK_TX(l, l->tx_base + off);
 		if (s->used) {
 			/* first news of an arrival: an outcome for the size
 			 * estimator now, not in the burst when the gap fills */
@@ -265,9 +293,19 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 		}
 	}
 	/* The stream keeps order: a frame sent before one that arrived is lost.
-	 * Only frames the sack bitmap covers are known not to have arrived. */
-	for (uint16_t i = 0; i < inflight && i <= nbits && link_out_pending(l) < 2 * OUT_HIGH(l); i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+	 * Only frames this ack covers (seq ack, and the bits [lo, hi)) are
+	 * known not to have arrived; what arrived may be known from earlier
+	 * acks (they were sent before this one). */
+	if (newest < l->newest_arrived)
+		newest = l->newest_arrived;
+	l->newest_arrived = newest;
+	for (uint16_t i = 0; i < inflight && link_out_pending(l) < 2 * OUT_HIGH(l); i++) {
+		struct link_txslot *s;
+		if (i && i < lo + 1)
+			i = (uint16_t)(lo + 1);
+		if (i > hi || i >= inflight)
+			break;
+		s = LINK_TX(l, l->tx_base + i);
 		if (s->used && !s->sacked && s->stamp < newest)
 			retransmit(l, s, true);
 	}
@@ -275,10 +313,10 @@ void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbi
 
 void link_fill_window(struct link *l)
 {
-	while (l->txq_head && (uint16_t)(l->tx_next - l->tx_base) < LINK_WINDOW &&
+	while (l->txq_head && (uint16_t)(l->tx_next - l->tx_base) < l->cwnd &&
 	       l->tx_bytes < LINK_WINDOW_BYTES && link_out_pending(l) < OUT_HIGH(l)) {
 		struct link_txmsg *m = l->txq_head;
-		struct link_txslot *s = &l->tx[l->tx_next % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_next);
 		size_t left = m->len - m->off;
 		uint32_t n = left < l->cur_payload ? (uint32_t)left : l->cur_payload;
 		struct frame_hdr h = {
@@ -323,10 +361,10 @@ void link_fill_window(struct link *l)
 	}
 	/* how long messages wait for room in the window (a stalled window) */
 	{
-		bool full = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= LINK_WINDOW ||
+		bool full = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= l->cwnd ||
 					    l->tx_bytes >= LINK_WINDOW_BYTES);
 		/* the oldest missing frames get spares before the window stalls */
-		bool filling = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= LINK_WINDOW / 4 * 3 ||
+		bool filling = l->txq_head && ((uint16_t)(l->tx_next - l->tx_base) >= l->cwnd / 4 * 3 ||
 					       l->tx_bytes >= LINK_WINDOW_BYTES / 4 * 3);
 		int64_t now;
 
@@ -350,7 +388,7 @@ void link_send_probe(struct link *l)
 	l->probe_sent_us = l->probe_time[l->probe_seq % 16] = link_now_us();
 	l->probe_out = true;
 	l->st.probes++;
-	link_send_ack(l, FRAME_F_ACKREQ, l->probe_seq);
+	link_send_ack(l, FRAME_F_ACKREQ, l->probe_seq, 1);
 }
 
 /* Every 2 x RTT + 1 ms (2..250 ms) for the tail of a burst. A stalled
@@ -358,6 +396,7 @@ void link_send_probe(struct link *l)
  * on, a probe follows every 1.5 x the line's unqueued RTT (>= 0.5 ms;
  * repeats go out ahead of any queue). */
 #define PROBE_STALL_MIN_US 500
+#define SLOT_SCAN_US       500
 static int64_t probe_interval(const struct link *l)
 {
 	int64_t p = l->have_rtt ? 2 * l->srtt_us + 1000 : RTO_INIT_US / 4;
@@ -410,12 +449,22 @@ int64_t link_run_timers(struct link *l)
 		if (d < next)
 			next = d;
 	}
+	/* The window's timers are scanned at most every SLOT_SCAN_US (a wide
+	 * window has thousands of frames out, and the I/O thread comes here
+	 * after every batch). */
+	if (l->tx_next != l->tx_base && now < l->slot_scan_us) {
+		if (l->slot_scan_us - now < next)
+			next = l->slot_scan_us - now;
+		return next < 0 ? 0 : next;
+	}
+	int64_t before = next;
+	next = SLOT_SCAN_US;
 	/* Tail loss: frames out and nothing newer to reveal a loss -> probe. */
 	if (l->tx_next != l->tx_base) {
 		int64_t pi = probe_interval(l);
 		int64_t oldest = INT64_MAX;
 		for (uint16_t i = 0; i < (uint16_t)(l->tx_next - l->tx_base); i++) {
-			struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+			struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 			if (s->used && !s->sacked && s->sent_us < oldest)
 				oldest = s->sent_us;
 		}
@@ -430,7 +479,7 @@ int64_t link_run_timers(struct link *l)
 		}
 	}
 	for (uint16_t i = 0; i < (uint16_t)(l->tx_next - l->tx_base); i++) {
-		struct link_txslot *s = &l->tx[(uint16_t)(l->tx_base + i) % LINK_WINDOW];
+		struct link_txslot *s = LINK_TX(l, l->tx_base + i);
 		int64_t due;
 		if (!s->used || s->sacked)
 			continue;
@@ -444,5 +493,8 @@ int64_t link_run_timers(struct link *l)
 		if (due - now < next)
 			next = due - now;
 	}
+	l->slot_scan_us = now + (next < 0 ? 0 : next);
+	if (before < next)
+		next = before;
 	return next < 0 ? 0 : next;
 }

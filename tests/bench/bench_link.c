@@ -5,7 +5,11 @@
  * then downloads through the fault
  * relay at byte error rates 1e-4, 1e-3 and 1e-2 (flip + drop + duplicate,
  * each at that rate) as a fraction of the clean relay in the same run, with
- * goals asserted; writes a JSON report. */
+ * goals asserted, and per lossy row the window, how long it stood full,
+ * the host's acks (count, mean size, share that arrived), the station's
+ * wire bytes and the process's CPU time; writes a JSON report.
+ * BENCH_LINK_NARROW=1 runs the lossy rows with both ends as 1.2 peers
+ * (the 1024-frame window and bitmap acks), for comparison. */
 #include <errno.h>
 #include <math.h>
 #include <fcntl.h>
@@ -15,6 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <termios.h>
 #include <time.h>
@@ -176,6 +181,13 @@ struct lossy_row {
 	double measured;	/* the host's measured byte error rate */
 	uint64_t bytes, done;
 	double secs;
+	double cpu_s;		/* CPU time of the whole process (both links, relay) */
+	uint32_t window;	/* the station's negotiated window (frames) */
+	double window_full;	/* fraction of the time messages waited for window room */
+	uint64_t acks_sent;	/* the host's pure ACK frames (blocks) */
+	double ack_bytes;	/* their mean payload */
+	double acks_arrived;	/* fraction of them the station received intact */
+	uint64_t wire_bytes;	/* the station's bytes on the wire */
 	bool finished, ok;
 	uint32_t payload;	/* station's frame payload at the end */
 	uint64_t retrans, resyncs, bad_crc;
@@ -256,6 +268,8 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 
 	if (!mkdtemp(dir) || !(r = relay_new(dir, &ro, &eb)))
 		return -1;
+	/* BENCH_LINK_NARROW=1: both ends as 1.2 peers (the 1024-frame window) */
+	hc.test_narrow_window = sc.test_narrow_window = getenv("BENCH_LINK_NARROW") != NULL;
 	st = link_open(transport_tty_open(relay_path(r, 0), 4000000, &eb), &sc, &eb);
 	host = link_open(transport_tty_open(relay_path(r, 1), 4000000, &eb), &hc, &eb);
 	if (!st || !host || tstation_start(&ts, st, "bench", src) < 0) {
@@ -290,6 +304,8 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	c.relay = r;
 	c.host = host;
 	c.t0 = now_s();
+	struct rusage ru0, ru1;
+	getrusage(RUSAGE_SELF, &ru0);
 	if (limit > 0)
 		pthread_create(&wd, NULL, lossy_watchdog, &c);
 	rc = transfer_download(host, "bench", dst, &o, &res, &eb);
@@ -297,6 +313,9 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	if (limit > 0)
 		pthread_join(wd, NULL);
 	row->secs = c.over ? c.secs : now_s() - c.t0;
+	getrusage(RUSAGE_SELF, &ru1);
+	row->cpu_s = (ru1.ru_utime.tv_sec - ru0.ru_utime.tv_sec) + (ru1.ru_stime.tv_sec - ru0.ru_stime.tv_sec) +
+		     ((ru1.ru_utime.tv_usec - ru0.ru_utime.tv_usec) + (ru1.ru_stime.tv_usec - ru0.ru_stime.tv_usec)) / 1e6;
 	row->bytes = bytes;
 	row->finished = rc == 0 && !c.over;
 	row->done = row->finished ? bytes : c.done;
@@ -317,12 +336,18 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 	row->measured = hs.line_error_rate;
 	row->payload = ss.cur_payload;
 	row->retrans = ss.retransmissions + hs.retransmissions;
+	row->window = ss.window ? ss.window : hs.window;
+	row->window_full = row->secs > 0 ? ss.window_full_us / 1e6 / row->secs : 0;
+	row->acks_sent = hs.acks_sent;
+	row->ack_bytes = hs.acks_sent ? (double)hs.ack_payload_bytes / hs.acks_sent : 0;
+	row->acks_arrived = hs.acks_sent ? (double)ss.acks_received / hs.acks_sent : 0;
+	row->wire_bytes = ss.bytes_sent;
 	row->resyncs = hs.resyncs;
 	row->bad_crc = hs.bad_crc;
 	if (getenv("BENCH_LINK_DEBUG"))
-		fprintf(stderr, "  rate %g: station retrans %llu (fast %llu) frames_sent %llu bytes_sent %llu; host retrans %llu "
-			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u; window full %.0f ms of %.0f, spare copies %llu\n",
-			rate, (unsigned long long)ss.retransmissions, (unsigned long long)ss.fast_retransmissions,
+		fprintf(stderr, "  rate %g: %.2f s, cpu %.2f s; station retrans %llu (fast %llu) frames_sent %llu bytes_sent %llu; host retrans %llu "
+			"frames_sent %llu frames_rx %llu dup %llu oow %llu resyncs %llu badcrc %llu garbage %llu; st badcrc %llu resyncs %llu frames_rx %llu; probes %llu/%llu stalls %llu/%llu srtt %u/%u; window full %.0f ms of %.0f, spare copies %llu; window %u/%u frames, acks %llu/%llu sent (mean %.0f/%.0f payload bytes), %llu/%llu received, %llu/%llu undecodable; writes %llu/%llu; station repeats %llu bytes, %llu pieces\n",
+			rate, row->secs, row->cpu_s, (unsigned long long)ss.retransmissions, (unsigned long long)ss.fast_retransmissions,
 			(unsigned long long)ss.frames_sent, (unsigned long long)ss.bytes_sent,
 			(unsigned long long)hs.retransmissions, (unsigned long long)hs.frames_sent,
 			(unsigned long long)hs.frames_received, (unsigned long long)hs.duplicates_dropped,
@@ -332,7 +357,14 @@ static int lossy_run(const char *src, const char *dst, double rate, uint64_t byt
 			(unsigned long long)ss.frames_received, (unsigned long long)ss.probes,
 			(unsigned long long)hs.probes, (unsigned long long)ss.stalled_frames,
 			(unsigned long long)hs.stalled_frames, ss.srtt_us, hs.srtt_us,
-			ss.window_full_us / 1e3, row->secs * 1e3, (unsigned long long)ss.spare_copies);
+			ss.window_full_us / 1e3, row->secs * 1e3, (unsigned long long)ss.spare_copies,
+			ss.window, hs.window, (unsigned long long)ss.acks_sent, (unsigned long long)hs.acks_sent,
+			ss.acks_sent ? (double)ss.ack_payload_bytes / ss.acks_sent : 0,
+			hs.acks_sent ? (double)hs.ack_payload_bytes / hs.acks_sent : 0,
+			(unsigned long long)ss.acks_received, (unsigned long long)hs.acks_received,
+			(unsigned long long)ss.bad_acks, (unsigned long long)hs.bad_acks,
+			(unsigned long long)ss.writes, (unsigned long long)hs.writes,
+			(unsigned long long)ss.retrans_bytes, (unsigned long long)ss.piece_frames);
 	tstation_stop(&ts);
 	link_close(host);
 	link_close(st);
@@ -423,9 +455,13 @@ static int lossy_bench(const char *dir, struct lossy_row rows[3], double *clean)
 				 "goal %.2f (measured error rate %.2g)", w->ratio, w->goal, w->measured);
 			bad = 1;
 		}
-		printf("lossy %g: %.2f MiB/s (clean %.2f), %s; payload %u, %llu retransmissions, %llu resyncs\n",
+		printf("lossy %g: %.2f MiB/s (clean %.2f), %s; payload %u, %llu retransmissions, %llu resyncs; "
+		       "window %u frames, full %.0f %% of the time; %llu acks of %.0f bytes, %.0f %% arrived; "
+		       "%.1f MB on the wire, cpu %.2f s\n",
 		       w->rate, w->mib_s, w->clean_mib_s, w->verdict, w->payload, (unsigned long long)w->retrans,
-		       (unsigned long long)w->resyncs);
+		       (unsigned long long)w->resyncs, w->window, 100 * w->window_full,
+		       (unsigned long long)w->acks_sent, w->ack_bytes, 100 * w->acks_arrived, w->wire_bytes / 1e6,
+		       w->cpu_s);
 	}
 	unlink(src);
 	return bad;
@@ -522,12 +558,16 @@ int main(int argc, char **argv)
 		fprintf(f, "    { \"flip_drop_dup_rate\": %g, \"mib_s\": %.3f, \"ratio\": %.4f, \"goal_ratio\": %g, "
 			"\"clean_mib_s\": %.3f, \"bytes\": %llu, \"done\": %llu, \"seconds\": %.1f, \"finished\": %s, "
 			"\"measured_error_rate\": %.3g, \"final_payload\": %u, \"retransmissions\": %llu, "
-			"\"host_resyncs\": %llu, \"ok\": %s, \"verdict\": \"%s\" }%s\n",
+			"\"host_resyncs\": %llu, \"window_frames\": %u, \"window_full_fraction\": %.3f, "
+			"\"host_acks\": %llu, \"ack_mean_bytes\": %.1f, \"acks_arrived_fraction\": %.3f, "
+			"\"station_wire_bytes\": %llu, \"cpu_s\": %.2f, \"ok\": %s, \"verdict\": \"%s\" }%s\n",
 			lr[i].rate, lr[i].mib_s, lr[i].ratio, lr[i].goal, lr[i].clean_mib_s,
 			(unsigned long long)lr[i].bytes,
 			(unsigned long long)lr[i].done, lr[i].secs, lr[i].finished ? "true" : "false",
 			lr[i].measured, lr[i].payload, (unsigned long long)lr[i].retrans,
-			(unsigned long long)lr[i].resyncs, lr[i].ok ? "true" : "false", lr[i].verdict,
+			(unsigned long long)lr[i].resyncs, lr[i].window, lr[i].window_full,
+			(unsigned long long)lr[i].acks_sent, lr[i].ack_bytes, lr[i].acks_arrived,
+			(unsigned long long)lr[i].wire_bytes, lr[i].cpu_s, lr[i].ok ? "true" : "false", lr[i].verdict,
 			i < 2 ? "," : "");
 	fprintf(f, "  ],\n  \"lossy_ok\": %s,\n", lossy_bad ? "false" : "true");
 	fprintf(f, "  \"pty_ok\": %s,\n  \"socket_ok\": %s,\n  \"overhead_ok\": %s,\n  \"errors\": %d\n}\n",
