@@ -16,12 +16,14 @@ UNITDIR ?= /etc/systemd/system
 UDEVRULESDIR ?= /etc/udev/rules.d
 
 .PHONY: install-station
-## install-station: install scanstationd, pin maps, station.conf (if absent), units, gadget script, system user, GPIO udev rule under $(DESTDIR)
+## install-station: install scanstationd and its man page, pin maps, station.conf (if absent), units, gadget script, system user, GPIO udev rule under $(DESTDIR)
 install-station: $(BUILDDIR)/scanstationd
 	install -d $(DESTDIR)/usr/sbin $(DESTDIR)/usr/share/scanstation/boards \
 		$(DESTDIR)/usr/lib/scanstation $(DESTDIR)/etc/scanstation $(DESTDIR)$(UNITDIR) \
-		$(DESTDIR)/usr/lib/sysusers.d $(DESTDIR)/usr/lib/tmpfiles.d $(DESTDIR)$(UDEVRULESDIR)
+		$(DESTDIR)/usr/lib/sysusers.d $(DESTDIR)/usr/lib/tmpfiles.d $(DESTDIR)$(UDEVRULESDIR) \
+		$(DESTDIR)/usr/share/man/man8
 	install -m 755 $(BUILDDIR)/scanstationd $(DESTDIR)/usr/sbin/
+	install -m 644 doc/man/scanstationd.8 $(DESTDIR)/usr/share/man/man8/
 	install -m 644 board/boards/*.conf $(DESTDIR)/usr/share/scanstation/boards/
 	install -m 755 board/gadget/scanstation-gadget.sh $(DESTDIR)/usr/lib/scanstation/
 	install -m 644 board/systemd/*.service $(DESTDIR)$(UNITDIR)/

@@ -9,6 +9,8 @@
 
 # Debian packages of the package build and of tests/integration/system_files.sh
 DEPS_DEB += debhelper lintian systemd udev
+# the man pages' test (tests/integration/man_pages.sh): groff, man
+DEPS_DEB += groff-base man-db
 
 DEB_DIR  ?= $(BUILDDIR)/deb
 DEB_JOBS ?= 2

@@ -36,11 +36,13 @@ PROGRAMS += $(BUILDDIR)/scanfit-gtk
 GUI_DATA := host/gui/data
 
 .PHONY: install
-## install: install scanfit, scanfit-gtk, its .desktop file, AppStream metainfo, icon and landmark model under $(DESTDIR)$(PREFIX), the udev rule in $(UDEVRULESDIR)
+## install: install scanfit, scanfit-gtk, their man pages, its .desktop file, AppStream metainfo, icon and landmark model under $(DESTDIR)$(PREFIX), the udev rule in $(UDEVRULESDIR)
 install: $(BUILDDIR)/scanfit $(BUILDDIR)/scanfit-gtk
 	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/applications \
-		$(DESTDIR)$(PREFIX)/share/metainfo $(DESTDIR)$(PREFIX)/share/icons/hicolor/scalable/apps
+		$(DESTDIR)$(PREFIX)/share/metainfo $(DESTDIR)$(PREFIX)/share/icons/hicolor/scalable/apps \
+		$(DESTDIR)$(PREFIX)/share/man/man1
 	install -m 755 $(BUILDDIR)/scanfit $(BUILDDIR)/scanfit-gtk $(DESTDIR)$(PREFIX)/bin/
+	install -m 644 doc/man/scanfit.1 doc/man/scanfit-gtk.1 $(DESTDIR)$(PREFIX)/share/man/man1/
 	install -m 644 $(GUI_DATA)/$(GUI_ID).desktop $(DESTDIR)$(PREFIX)/share/applications/
 	install -m 644 $(GUI_DATA)/$(GUI_ID).metainfo.xml $(DESTDIR)$(PREFIX)/share/metainfo/
 	install -m 644 $(GUI_DATA)/$(GUI_ID).svg $(DESTDIR)$(PREFIX)/share/icons/hicolor/scalable/apps/
