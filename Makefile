@@ -88,6 +88,9 @@ include firmware/firmware.mk
 include board/install.mk
 ifeq ($(ARCH),arm64)
 include tests/arm64.mk
+ifneq ($(SYSROOT),)
+include host/host.mk
+endif
 else
 include board/board.mk
 include host/host.mk
@@ -147,12 +150,13 @@ deps:
 test: deps
 	@mkdir -p $(BUILDDIR)
 	@rm -f $(BUILDDIR)/test-results.txt $(BUILDDIR)/test-results.txt.skips $(BUILDDIR)/test-results.txt.fails
-	@echo "=== [packages] make deb deb-arm64 (for tests/integration/system_files.sh; log in $(BUILDDIR)/deb.log)"
-	$(Q)if $(MAKE) --no-print-directory deb deb-arm64 > $(BUILDDIR)/deb.log 2>&1; then \
+	@echo "=== [packages] make deb deb-arm64-station (for tests/integration/system_files.sh; log in $(BUILDDIR)/deb.log)"
+# (not deb-arm64: its sysroot and arm64 scanfit add about 10 min to a fresh clone's run)
+	$(Q)if $(MAKE) --no-print-directory deb deb-arm64-station > $(BUILDDIR)/deb.log 2>&1; then \
 		echo "PASS: the scanstation (amd64, arm64) and scanfit packages built and are lintian clean"; \
 		echo "packages 1 0 0" >> $(BUILDDIR)/test-results.txt; \
 	else tail -30 $(BUILDDIR)/deb.log; \
-		echo "FAIL: make deb deb-arm64 failed (log: $(BUILDDIR)/deb.log)" | tee -a $(BUILDDIR)/test-results.txt.fails; \
+		echo "FAIL: make deb deb-arm64-station failed (log: $(BUILDDIR)/deb.log)" | tee -a $(BUILDDIR)/test-results.txt.fails; \
 		echo "packages 0 1 0" >> $(BUILDDIR)/test-results.txt; fi
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) test-normal
 	$(Q)$(MAKE) --no-print-directory -j$(JOBS) BUILDDIR=$(BUILDDIR)/san SAN=1 RESULTS=$(abspath $(BUILDDIR))/test-results.txt test-normal

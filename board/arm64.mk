@@ -10,7 +10,7 @@
 
 # Packages make deps installs for it (after dpkg --add-architecture arm64);
 # a set chosen so that apt removes nothing that is installed.
-DEPS_DEB_ARM64 := gcc-aarch64-linux-gnu qemu-user libc6:arm64 \
+DEPS_DEB_ARM64 := gcc-aarch64-linux-gnu g++-aarch64-linux-gnu qemu-user libc6:arm64 \
 	libgpiod-dev:arm64 libinih-dev:arm64 libsystemd-dev:arm64 libzstd-dev:arm64 \
 	libssl-dev:arm64 libcjson-dev:arm64 zlib1g-dev:arm64 libseccomp-dev:arm64 \
 	libcmocka-dev:arm64 libsodium-dev:arm64
@@ -33,3 +33,40 @@ TEST_LABEL  := arm64-qemu
 else ifneq ($(ARCH),)
 $(error ARCH=$(ARCH): only ARCH=arm64 (cross) or no ARCH (this machine) is known)
 endif
+
+# ARCH=arm64 SYSROOT=DIR: the host side (scanfit, scanfit-gtk) too, compiled
+# and linked against the arm64 packages unpacked in DIR instead of installed
+# ones (board/sysroot-arm64.sh; make sysroot-arm64 makes SYSROOT_ARM64).
+SYSROOT_ARM64 ?= $(abspath build/sysroot-arm64)
+SYSROOT_ARM64_PKGS := $(addsuffix :arm64,libc6-dev libstdc++-12-dev \
+	libassimp-dev libegl-dev libgles-dev libusb-1.0-0-dev libsqlite3-dev libpq-dev \
+	libsuitesparse-dev libdlib-dev libblas-dev liblapack-dev libopencv-dnn-dev \
+	libopenimageio-dev libseccomp-dev libzstd-dev libssl-dev libcjson-dev libsodium-dev \
+	zlib1g-dev libgtk-4-dev libepoxy-dev)
+ifeq ($(ARCH),arm64)
+ifneq ($(SYSROOT),)
+override SYSROOT := $(abspath $(SYSROOT))
+CC         := $(CROSS_COMPILE)gcc --sysroot=$(SYSROOT)
+CXX        := $(CROSS_COMPILE)g++ --sysroot=$(SYSROOT)
+override PKG_CONFIG := PKG_CONFIG_SYSROOT_DIR=$(SYSROOT) \
+	PKG_CONFIG_LIBDIR=$(SYSROOT)/usr/lib/aarch64-linux-gnu/pkgconfig:$(SYSROOT)/usr/share/pkgconfig pkg-config
+# the libraries' own dependencies, found in the sysroot at link time
+LDFLAGS    += -Wl,-rpath-link,$(SYSROOT)/usr/lib/aarch64-linux-gnu:$(SYSROOT)/lib/aarch64-linux-gnu
+TEST_RUNNER := qemu-aarch64 -L $(SYSROOT)
+endif
+# the build-time generators are arm64 programs too
+GEN_RUNNER := $(TEST_RUNNER)
+# Debian's aarch64 GCC 12.2 stops with an internal compiler error in the loop
+# vectorizer (vect_transform_reduction) on this file at -O2
+$(BUILDDIR)/obj/host/landmarks/landmarks_mediapipe.o: EXTRA_CFLAGS += -fno-tree-loop-vectorize
+endif
+
+.PHONY: sysroot-arm64 scanfit-arm64
+## sysroot-arm64: fetch and unpack the arm64 packages scanfit links into build/sysroot-arm64 (idempotent)
+sysroot-arm64:
+	board/sysroot-arm64.sh $(SYSROOT_ARM64) $(SYSROOT_ARM64_PKGS)
+
+## scanfit-arm64: cross-build scanfit and scanfit-gtk for arm64 against that sysroot into build/arm64-host/
+scanfit-arm64: sysroot-arm64
+	$(MAKE) --no-print-directory ARCH=arm64 SYSROOT=$(SYSROOT_ARM64) BUILDDIR=build/arm64-host \
+		build/arm64-host/scanfit build/arm64-host/scanfit-gtk

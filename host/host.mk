@@ -29,7 +29,7 @@ endif
 # and the build converts it to ONNX.
 WITH_MEDIAPIPE ?= auto
 MODELDIR ?= $(abspath models)
-OPENCV_INC := /usr/include/opencv4
+OPENCV_INC := $(SYSROOT)/usr/include/opencv4
 HAVE_OPENCV_DNN := $(if $(wildcard $(OPENCV_INC)/opencv2/dnn.hpp),1,0)
 USE_MEDIAPIPE := $(if $(filter auto,$(WITH_MEDIAPIPE)),$(HAVE_OPENCV_DNN),$(WITH_MEDIAPIPE))
 ifeq ($(USE_MEDIAPIPE)$(HAVE_OPENCV_DNN),10)
@@ -74,6 +74,7 @@ LIBHOST   := $(BUILDDIR)/libhost.a
 # The landmark basis of the built-in head's proportions is generated at
 # build time by a tool made of the head generator's own objects
 # (host/head/gen/headgen_basis_gen.c), so it always follows host/head/headgen*.c.
+# (GEN_RUNNER: how a cross build runs it, board/arm64.mk)
 HEADGEN_BASIS_GEN := $(BUILDDIR)/gen/headgen_basis_gen
 HEADGEN_BASIS_C   := $(BUILDDIR)/gen/headgen_basis.c
 HEADGEN_BASIS_O   := $(OBJDIR)/gen/headgen_basis.o
@@ -87,7 +88,7 @@ $(HEADGEN_BASIS_GEN): $(HEADGEN_GEN_OBJS) $(LIBCOMMON)
 
 $(HEADGEN_BASIS_C): $(HEADGEN_BASIS_GEN)
 	$(if $(Q),@echo "  GEN     $@")
-	$(Q)$(HEADGEN_BASIS_GEN) $@.tmp && mv $@.tmp $@
+	$(Q)$(GEN_RUNNER) $(HEADGEN_BASIS_GEN) $@.tmp && mv $@.tmp $@
 
 $(HEADGEN_BASIS_O): $(HEADGEN_BASIS_C)
 	@mkdir -p $(dir $@)

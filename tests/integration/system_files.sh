@@ -309,6 +309,56 @@ else
 			|| fail "arm64 package's scanstationd: e_machine bytes $mach, --help rc $rc"
 	fi
 fi
+# ---- the arm64 host package (make deb-arm64, against make sysroot-arm64) --
+arm_sf=$DEB_DIR/scanfit_${hostv}_arm64.deb
+SYSROOT=${SYSROOT_ARM64:-$SRC/build/sysroot-arm64}
+if [ ! -f "$arm_sf" ]; then
+	skip "arm64 scanfit package checks: $(basename "$arm_sf") not built (make deb-arm64)"
+elif [ ! -f "$DEB_DIR/scanfit_${hostv}_amd64.deb" ]; then
+	skip "arm64 scanfit package checks: no amd64 package to compare with (make deb)"
+elif [ ! -f "$SYSROOT/.stamp" ]; then
+	fail "arm64 scanfit package checks: $(basename "$arm_sf") built but no sysroot in $SYSROOT to run it in"
+elif ! command -v qemu-aarch64 >/dev/null; then
+	skip "arm64 scanfit checks: qemu-aarch64 not installed (make deps installs qemu-user)"
+else
+	a=$(dpkg-deb -c "$arm_sf" | awk '{print $6}' | sort)
+	b=$(dpkg-deb -c "$DEB_DIR/scanfit_${hostv}_amd64.deb" | awk '{print $6}' | sort)
+	[ "$a" = "$b" ] && pass "arm64 scanfit package holds the same $(wc -l <<<"$a") paths as the amd64 one" \
+		|| fail "arm64 and amd64 scanfit packages differ: $(diff <(echo "$a") <(echo "$b") | grep '^[<>]' | tr '\n' ' ')"
+	# the same libraries' packages (dpkg-shlibdeps through the sysroot's shlibs)
+	deps() { dpkg-deb -f "$1" Depends | tr ',' '\n' | sed 's/^ *//; s/ .*//' | sort -u; }
+	a=$(deps "$arm_sf"); b=$(deps "$DEB_DIR/scanfit_${hostv}_amd64.deb")
+	[ "$a" = "$b" ] && [ "$(wc -l <<<"$a")" -ge 10 ] \
+		&& pass "arm64 scanfit Depends on the same $(wc -l <<<"$a") packages as the amd64 one" \
+		|| fail "arm64 and amd64 scanfit Depends differ: $(diff <(echo "$a") <(echo "$b") | grep '^[<>]' | tr '\n' ' ')"
+	mkdir -p "$T/armsf" && dpkg-deb -x "$arm_sf" "$T/armsf"
+	q() { qemu-aarch64 -L "$SYSROOT" "$@"; }
+	for p in scanfit scanfit-gtk; do
+		mach=$(od -An -tx1 -j18 -N2 "$T/armsf/usr/bin/$p" | tr -d ' ')
+		[ "$mach" = b700 ] && pass "arm64 package's $p is an AArch64 ELF (e_machine 183)" \
+			|| fail "arm64 package's $p: e_machine bytes '$mach'"
+	done
+	out=$(q "$T/armsf/usr/bin/scanfit" --version 2>&1); rc=$?
+	[ $rc -eq 0 ] && [ "$out" = "$("$B/scanfit" --version 2>&1)" ] \
+		&& pass "arm64 scanfit --version under qemu-aarch64 -L <sysroot>: '$out'" \
+		|| fail "arm64 scanfit --version (rc $rc): '$out'"
+	out=$(q "$T/armsf/usr/bin/scanfit-gtk" --help 2>&1); rc=$?
+	[ $rc -eq 0 ] && grep -q -- '--scan-dir DIR' <<<"$out" && pass "arm64 scanfit-gtk --help runs under qemu-aarch64: its libraries load" \
+		|| fail "arm64 scanfit-gtk --help (rc $rc): $(head -3 <<<"$out" | tr '\n' ' ')"
+	# a small model through both builds: the arm64 description is the amd64 one
+	printf 'v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 2/2 4/3\nf 1/1 3/2 4/3\nf 2/1 3/2 4/3\n' > "$T/tetra.obj"
+	# (not a PLY nor an image: those are read in a child under a seccomp
+	# filter of arm64 system calls, which qemu-user cannot apply to itself)
+	for f in tetra.obj; do
+		out=$(cd "$T" && q "$T/armsf/usr/bin/scanfit" info "$f" 2>&1); rc=$?
+		ref=$(cd "$T" && "$B/scanfit" info "$f" 2>&1); rrc=$?
+		if [ $rc -eq 0 ] && [ $rrc -eq 0 ] && [ "$out" = "$ref" ] && grep -Eq '^  vertices: +[1-9]' <<<"$out"; then
+			pass "arm64 scanfit info $f under qemu: exit 0, the same $(wc -l <<<"$out") lines as the amd64 build ('$(head -1 <<<"$out")')"
+		else
+			fail "arm64 scanfit info $f (rc $rc, amd64 rc $rrc): $(diff <(echo "$out") <(echo "$ref") | head -6 | tr '\n' ' ')"
+		fi
+	done
+fi
 st_deb=$DEB_DIR/scanstation_${fwv}_amd64.deb
 sf_deb=$DEB_DIR/scanfit_${hostv}_amd64.deb
 if [ ! -f "$st_deb" ] || [ ! -f "$sf_deb" ]; then
