@@ -46,8 +46,9 @@ SYSROOT_ARM64_PKGS := $(addsuffix :arm64,libc6-dev libstdc++-12-dev \
 ifeq ($(ARCH),arm64)
 ifneq ($(SYSROOT),)
 override SYSROOT := $(abspath $(SYSROOT))
-CC         := $(CROSS_COMPILE)gcc --sysroot=$(SYSROOT)
-CXX        := $(CROSS_COMPILE)g++ --sysroot=$(SYSROOT)
+# (override: dh_auto_build passes CC and CXX without the sysroot)
+override CC  := $(CROSS_COMPILE)gcc --sysroot=$(SYSROOT)
+override CXX := $(CROSS_COMPILE)g++ --sysroot=$(SYSROOT)
 override PKG_CONFIG := PKG_CONFIG_SYSROOT_DIR=$(SYSROOT) \
 	PKG_CONFIG_LIBDIR=$(SYSROOT)/usr/lib/aarch64-linux-gnu/pkgconfig:$(SYSROOT)/usr/share/pkgconfig pkg-config
 # the libraries' own dependencies, found in the sysroot at link time

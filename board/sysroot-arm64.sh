@@ -3,9 +3,11 @@
 # the host side (scanfit), without installing :arm64 packages: on bookworm
 # libopenimageio-dev:arm64 and libpq-dev:arm64 are not co-installable with
 # their amd64 packages. The PACKAGEs (name:arm64) and every arm64 package
-# they depend on are fetched with apt-get download into ROOT.debs/ and
-# unpacked with dpkg-deb -x into ROOT; absolute symlinks are made relative
-# to ROOT, the BLAS/LAPACK alternatives are made as their postinst would, and
+# they depend on are fetched with apt-get download into ROOT.debs/ (their
+# SHA-256 checked against apt's lists) and unpacked into ROOT as dpkg-deb -x
+# does, less their documentation; absolute symlinks are made relative to
+# ROOT, .pc files' absolute library paths -l options, the BLAS/LAPACK
+# alternatives made as their postinsts would, and
 # ROOT/shlibs.local collects the packages' shlibs files (for dpkg-shlibdeps
 # -L, debian/rules). Idempotent: ROOT/.stamp records the package set; a
 # second run with the same set and the same .debs does nothing. Downloads
@@ -49,7 +51,7 @@ done <<<"$(tail -n +2 <<<"$want")"
 # (an older version of a package is removed once the new one is wanted)
 for f in *.deb; do
 	[ -e "$f" ] || continue
-	grep -q "^$f " <<<"$want" || rm -f "$f"
+	awk -v f="$f" '$1 == f {found = 1} END {exit !found}' <<<"$want" || rm -f "$f"
 done
 if [ -n "$get" ]; then
 	n=$(wc -w <<<"$get")
