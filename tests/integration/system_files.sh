@@ -377,6 +377,15 @@ fi
 out=$(inroot /usr/sbin/scanstationd --help 2>&1); rc=$?
 [ $rc -eq 0 ] && grep -q -- '--config FILE' <<<"$out" && pass "installed scanstationd --help: exit 0, $(wc -l <<<"$out") lines" \
 	|| fail "installed scanstationd --help: rc $rc"
+# the man pages are installed and man-db's trigger indexed them
+out=$(inroot whatis scanstationd scanfit scanfit-gtk 2>&1); rc=$?
+if [ $rc -eq 0 ] && grep -q '^scanstationd (8) *- drive the scanner station' <<<"$out" \
+	&& grep -q '^scanfit (1) *- fit a generic 3D head model' <<<"$out" && grep -q '^scanfit-gtk (1) *- ' <<<"$out" \
+	&& [ "$(inroot man -w scanstationd)" = /usr/share/man/man8/scanstationd.8.gz ]; then
+	pass "installed man pages: whatis finds scanstationd(8), scanfit(1), scanfit-gtk(1) by their NAME lines"
+else
+	fail "installed man pages: whatis (rc $rc): $(tr '\n' ' ' <<<"$out")"
+fi
 out=$(inroot /usr/bin/scanfit --version 2>&1); rc=$?
 [ $rc -eq 0 ] && grep -q "$hostv" <<<"$out" && pass "installed scanfit --version: '$out'" \
 	|| fail "installed scanfit --version: rc $rc '$out'"
@@ -424,8 +433,11 @@ out=$(inroot dpkg -r scanfit scanstation 2>&1); rc=$?
 # from the real root (a cache that another package's trigger rewrote to the
 # same bytes is not left), less dpkg's own records and logs, the system user
 # (kept on removal, Debian policy 9.2.2), deb-systemd-helper's state, this
-# test's own files (the packages, /dev nodes) and what systemd-analyze
-# wrote in /run; leftover -r also allows the enable symlinks, which
+# test's own files (the packages, /dev nodes), what systemd-analyze
+# wrote in /run and man-db's index (/var/cache/man, man-db's own: its
+# trigger rewrites it when a package brings or takes man pages; in this
+# scratch root whatis still finds the pages after the purge);
+# leftover -r also allows the enable symlinks, which
 # deb-systemd-helper keeps until purge so that a reinstall keeps them.
 leftover() {
 	local f keep='^$'
@@ -433,7 +445,7 @@ leftover() {
 	(cd "$T/up/u" && find . ! -type d | sed 's|^\.||') | grep -Ev -e "$keep" \
 		-e '^/var/lib/dpkg/' -e '^/var/log/(dpkg|alternatives)\.log$' -e '^/var/cache/debconf/' \
 		-e '^/etc/(passwd|group|shadow|gshadow)-?$' -e '^/etc/\.pwd\.lock$' \
-		-e '^/var/lib/systemd/deb-systemd-helper-(enabled|masked)/' -e '^/run/systemd/' \
+		-e '^/var/lib/systemd/deb-systemd-helper-(enabled|masked)/' -e '^/run/systemd/' -e '^/var/cache/man/' \
 		-e '^/(tmp/debs/.*|etc/machine-id|dev/(null|zero|urandom|random|ptmx))$' |
 	while read -r f; do
 		[ -f "$f" ] && [ ! -L "$f" ] && cmp -s "$f" "$R$f" && continue
