@@ -153,7 +153,7 @@ test: deps
 	@echo "=== [packages] make deb deb-arm64-station (for tests/integration/system_files.sh; log in $(BUILDDIR)/deb.log)"
 # (not deb-arm64: its sysroot and arm64 scanfit add about 10 min to a fresh clone's run)
 	$(Q)if $(MAKE) --no-print-directory deb deb-arm64-station > $(BUILDDIR)/deb.log 2>&1; then \
-		echo "PASS: the scanstation (amd64, arm64) and scanfit packages built and are lintian clean"; \
+		echo "PASS: the scanstation (amd64, arm64) and scanfit (amd64) packages built and are lintian clean"; \
 		echo "packages 1 0 0" >> $(BUILDDIR)/test-results.txt; \
 	else tail -30 $(BUILDDIR)/deb.log; \
 		echo "FAIL: make deb deb-arm64-station failed (log: $(BUILDDIR)/deb.log)" | tee -a $(BUILDDIR)/test-results.txt.fails; \
