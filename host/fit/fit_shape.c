@@ -157,7 +157,7 @@ static void shape_residual(const struct fit_shape *fs, const struct project *p, 
 
 int fit_shape_solve(const struct fit_shape *fs, const struct project *p, const float *pos,
 		    const uint32_t *verts, const double *px, uint32_t n, double huber_mm,
-		    double *coef, struct errbuf *eb)
+		    const double *applied, double *coef, struct errbuf *eb)
 {
 	uint32_t K = fs->nmodes;
 	double unit = p->kind == PROJECT_CYLINDER ? p->unit_mm : 1.0, k[2] = { 1, 1 };
@@ -195,19 +195,22 @@ int fit_shape_solve(const struct fit_shape *fs, const struct project *p, const f
 			for (int a = 0; a < 2; a++)
 				linalg_normal_add(A, b, J[a], -e[a], w, K);
 		}
+		/* prior and bounds on the total (what pos already has + coef) */
 		for (uint32_t j = 0; j < K; j++) {
 			double row[FIT_SHAPE_MAX_MODES] = { 0 }, g = 1.0 / (fs->mode[j].sigma * unit);
+			double tot = coef[j] + (applied ? applied[j] : 0);
 			row[j] = g * unit;	/* 1 mm of residual per sigma */
-			linalg_normal_add(A, b, row, -g * unit * coef[j], 1.0, K);
+			linalg_normal_add(A, b, row, -g * unit * tot, 1.0, K);
 		}
 		if (linalg_normal_solve(A, b, x, K))
 			return errbuf_set(eb, -EDOM, "shape: the marks do not determine the shape");
 		for (uint32_t j = 0; j < K; j++) {
+			double a0 = applied ? applied[j] : 0;
 			coef[j] += x[j];
-			if (coef[j] < fs->mode[j].lo)
-				coef[j] = fs->mode[j].lo;
-			if (coef[j] > fs->mode[j].hi)
-				coef[j] = fs->mode[j].hi;
+			if (a0 + coef[j] < fs->mode[j].lo)
+				coef[j] = fs->mode[j].lo - a0;
+			if (a0 + coef[j] > fs->mode[j].hi)
+				coef[j] = fs->mode[j].hi - a0;
 		}
 	}
 	return 0;

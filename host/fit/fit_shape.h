@@ -56,12 +56,14 @@ int fit_shape_build(struct fit_shape *fs, const struct mesh *m, const struct ann
 void fit_shape_free(struct fit_shape *fs);	/* accepts NULL */
 
 /* Fits the coefficients coef[nmodes] (model units) of mesh positions pos
- * (the rest of the modes) to n marks under projection p (pose fixed).
+ * to n marks under projection p (pose fixed). applied[nmodes] (NULL: none)
+ * are the coefficients pos already has (a previous round): the prior and
+ * the bounds hold for applied + coef, and coef is the increment.
  * Returns 0, -EINVAL (fewer than FIT_SHAPE_MIN marks), -EDOM (a pixel has no
  * ray). */
 int fit_shape_solve(const struct fit_shape *fs, const struct project *p, const float *pos,
 		    const uint32_t *verts, const double *px, uint32_t n, double huber_mm,
-		    double *coef, struct errbuf *eb);
+		    const double *applied, double *coef, struct errbuf *eb);
 
 /* pos += sum_k coef[k] * mode k (nverts points). */
 void fit_shape_apply(const struct fit_shape *fs, const double *coef, float *pos);

@@ -499,6 +499,140 @@ int freeform_solve_linear(struct freeform *f, const float *base, const double *t
 	return 0;
 }
 
+/* The robust pull (see freeform.h). With every mark pinned, the field x
+ * solves A x = b, A = K + w sum e_s e_s^T, b = w sum g_s e_s (g: target
+ * displacements). Without mark s (Sherman-Morrison on A) the vertex would
+ * be at x'_s = (x_s - h g_s) / (1 - h), h = w (A^-1)_ss: what the other
+ * marks' field predicts there. A mark farther than c from that prediction
+ * is pulled only c beyond it, towards its target (Huber). Only when
+ * pulling every mark all the way folds the mesh (or exceeds the bound), and
+ * only the marks whose whole pull exceeds c: a pull of at most c does
+ * little harm. */
+int freeform_solve_robust(struct freeform *f, const float *base, const double *tgt,
+			  const double *dir, double c, float *out, struct freeform_report *r,
+			  double *omega, struct errbuf *eb)
+{
+	uint32_t n = f->nverts, nm = f->nmarks, ns = 0, ndown = 0, *cnt = NULL, *sus = NULL;
+	double *g = NULL, *t2 = NULL, w = FREEFORM_PIN * f->kscale;
+	cholmod_dense *X = NULL, *E = NULL, *Z = NULL;
+	struct freeform_report rr;
+	float *first = NULL;
+	int rc = 0;
+
+	if (!f->F || !nm)
+		return errbuf_set(eb, -EINVAL, "free-form: no marked vertices set");
+	g = calloc(3 * (size_t)nm, sizeof(double));
+	cnt = calloc(nm, sizeof(uint32_t));
+	sus = malloc(nm * sizeof(uint32_t));
+	if (!g || !cnt || !sus) {
+		rc = errbuf_set(eb, -ENOMEM, "free-form: out of memory");
+		goto out;
+	}
+	for (uint32_t i = 0; i < f->ngiven; i++) {
+		uint32_t sl = f->slot[i];
+		for (int k = 0; k < 3; k++)
+			g[3 * sl + k] += tgt[3 * i + k];
+		cnt[sl]++;
+	}
+	for (uint32_t sl = 0; sl < nm; sl++) {
+		uint32_t v = f->marks[sl];
+		double d2 = 0;
+		for (int k = 0; k < 3; k++) {
+			g[3 * sl + k] = g[3 * sl + k] / cnt[sl] - base[3 * v + k];
+			d2 += g[3 * sl + k] * g[3 * sl + k];
+		}
+		if (d2 > c * c)
+			sus[ns++] = sl;
+	}
+	if (omega)
+		for (uint32_t i = 0; i < f->ngiven; i++)
+			omega[i] = 1;
+	if (!ns)
+		goto solve;
+	/* first every mark all the way: weights only where that folds the mesh */
+	first = malloc(3 * sizeof(float) * n);
+	if (!first) {
+		rc = errbuf_set(eb, -ENOMEM, "free-form: out of memory");
+		goto out;
+	}
+	rc = freeform_solve(f, base, tgt, first, &rr, eb);
+	if (rc)
+		goto out;
+	if (!rr.flipped && rr.scale == 1) {
+		memcpy(out, first, 3 * sizeof(float) * n);
+		rr.nexamined = ns;
+		if (r)
+			*r = rr;
+		goto out;
+	}
+	X = solve_once(f, base, tgt);
+	E = cholmod_zeros(n, ns, CHOLMOD_REAL, &f->cc);
+	if (!X || !E) {
+		rc = errbuf_set(eb, -EDOM, "free-form: the solve failed");
+		goto out;
+	}
+	for (uint32_t j = 0; j < ns; j++)
+		((double *)E->x)[f->marks[sus[j]] + (size_t)j * n] = 1;
+	Z = cholmod_solve(CHOLMOD_A, f->F, E, &f->cc);	/* columns of A^-1 */
+	if (!Z) {
+		rc = errbuf_set(eb, -EDOM, "free-form: the solve failed");
+		goto out;
+	}
+	t2 = malloc(3 * sizeof(double) * f->ngiven);
+	if (!t2) {
+		rc = errbuf_set(eb, -ENOMEM, "free-form: out of memory");
+		goto out;
+	}
+	memcpy(t2, tgt, 3 * sizeof(double) * f->ngiven);
+	for (uint32_t j = 0; j < ns; j++) {
+		uint32_t sl = sus[j], v = f->marks[sl];
+		double h = w * ((double *)Z->x)[v + (size_t)j * n], pred[3], e[3], e2 = 0, om, ud = 0;
+		const double *xx = X->x, *u = NULL;
+		if (!(h < 1))
+			continue;	/* no other mark reaches it: nothing to compare with */
+		for (uint32_t i = 0; dir && i < f->ngiven && !u; i++)
+			if (f->slot[i] == sl)
+				u = &dir[3 * i];
+		for (int k = 0; k < 3; k++) {
+			pred[k] = (xx[v + (size_t)k * n] - h * g[3 * sl + k]) / (1 - h);
+			e[k] = g[3 * sl + k] - pred[k];
+			ud += u ? e[k] * u[k] : 0;
+		}
+		for (int k = 0; k < 3; k++) {
+			e[k] -= ud * (u ? u[k] : 0);	/* across the ray only */
+			e2 += e[k] * e[k];
+		}
+		if (e2 <= c * c)
+			continue;
+		om = c / sqrt(e2);
+		ndown++;
+		for (uint32_t i = 0; i < f->ngiven; i++) {
+			if (f->slot[i] != sl)
+				continue;
+			for (int k = 0; k < 3; k++)
+				t2[3 * i + k] = base[3 * v + k] + pred[k] + om * e[k];
+			if (omega)
+				omega[i] = om;
+		}
+	}
+solve:
+	rc = freeform_solve(f, base, t2 ? t2 : tgt, out, r, eb);
+	if (!rc && r) {
+		r->ndown = ndown;
+		r->nexamined = ns;
+	}
+out:
+	cholmod_free_dense(&X, &f->cc);
+	cholmod_free_dense(&E, &f->cc);
+	cholmod_free_dense(&Z, &f->cc);
+	free(g);
+	free(cnt);
+	free(sus);
+	free(t2);
+	free(first);
+	return rc;
+}
+
 int freeform_solve(struct freeform *f, const float *base, const double *tgt, float *out,
 		   struct freeform_report *r, struct errbuf *eb)
 {
@@ -576,6 +710,7 @@ int freeform_solve(struct freeform *f, const float *base, const double *tgt, flo
 		r->scale = scale;
 		r->flipped = flips0;
 		r->ndamped = ndamp;
+		r->ndown = r->nexamined = 0;
 	}
 	return 0;
 }

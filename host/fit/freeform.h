@@ -49,6 +49,7 @@ struct freeform_report {
 	double scale;			/* 1, or < 1 when the field was scaled back */
 	uint32_t flipped;		/* triangles that flipped at full weights */
 	uint32_t ndamped;		/* damping rounds it took to unfold */
+	uint32_t nexamined, ndown;	/* freeform_solve_robust: marks examined, held back */
 };
 
 /* Builds the operator for mesh rest (positions copied; unit_mm used for the
@@ -68,6 +69,23 @@ int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n,
  * base). Returns 0, -EINVAL (no marks set), -EDOM. */
 int freeform_solve(struct freeform *f, const float *base, const double *tgt, float *out,
 		   struct freeform_report *r, struct errbuf *eb);
+
+/* freeform_solve with a robust weight per mark. Every mark is first pulled
+ * all the way; only if that folds the mesh or exceeds the bound, a mark
+ * whose pull exceeds c (model units) is compared with where the field of all the other marks
+ * puts its vertex (a leave-one-out prediction, from the same factor); one
+ * farther than c from it is pulled only c beyond the prediction, towards its
+ * target (a Huber weight, omega = c / distance). dir (NULL, or a unit
+ * vector per given mark: its ray's direction) makes the distance the one
+ * across the ray, the depth along it being what no mark tells; the target
+ * then keeps the prediction's depth. Marks that agree with their
+ * neighbours, however far they pull, land on their targets; a lone bad mark
+ * cannot drag the mesh into a fold. omega (NULL or the given marks' count)
+ * receives each mark's weight (1: pulled all the way). Returns as
+ * freeform_solve. */
+int freeform_solve_robust(struct freeform *f, const float *base, const double *tgt,
+			  const double *dir, double c, float *out, struct freeform_report *r,
+			  double *omega, struct errbuf *eb);
 
 /* The plain linear solve: no fold or bound checks, weights as they are
  * (for building displacement modes, which are scaled down before use). */

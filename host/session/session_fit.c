@@ -709,7 +709,8 @@ static int stage_shape(struct session *s, struct fit_ctx *c, struct project *p, 
 	}
 	fs = &fc->shape;
 	for (int round = 0; round < 2 && !rc; round++) {
-		rc = fit_shape_solve(fs, p, c->work.pos, c->verts, c->px, c->nf, c->huber, coef, &e2);
+		rc = fit_shape_solve(fs, p, c->work.pos, c->verts, c->px, c->nf, c->huber, total, coef,
+				     &e2);
 		if (rc) {
 			errbuf_set(eb, rc, "%s", e2.msg);
 			break;
@@ -751,8 +752,7 @@ static int stage_deform(struct session *s, struct fit_ctx *c, const struct proje
 {
 	struct session_fitcache *fc = fitcache_get(s);
 	struct freeform_report fr;
-	double *tgt;
-	uint32_t nuse;
+	double *tgt, unit;
 	int rc;
 
 	if (!fc)
@@ -762,61 +762,44 @@ static int stage_deform(struct session *s, struct fit_ctx *c, const struct proje
 		if (!fc->ff)
 			return -errno;
 	}
-	/* a mark the robust stages could not bring near its ray (farther than
-	 * three Huber thresholds: a bad automatic landmark, a slip of the hand)
-	 * is not pulled: the mesh would fold onto it */
-	tgt = malloc(3 * sizeof(double) * c->nf + (sizeof(double) + sizeof(uint32_t)) * c->nf);
+	/* every mark is pulled; one that pulls farther than three Huber
+	 * thresholds and disagrees by as much with where the other marks put
+	 * its vertex (a bad automatic landmark, a slip of the hand) is pulled
+	 * only that far beyond their prediction: the mesh would fold onto it */
+	tgt = malloc(6 * sizeof(double) * c->nf);	/* targets, then ray directions */
 	if (!tgt)
 		return errbuf_set(eb, -ENOMEM, "deform: out of memory");
-	{
-		double *dist = tgt + 3 * c->nf;
-		uint32_t *use = (uint32_t *)(dist + c->nf);
-		struct fit_ray_stats st;
-
-		if (fit_ray_distances(p, c->work.pos, c->verts, c->px, c->nf, c->huber, &st, dist)) {
+	for (uint32_t i = 0; i < c->nf; i++) {
+		double o[3], *d = &tgt[3 * (c->nf + i)], q[3], l;
+		const float *v = &c->work.pos[3 * c->verts[i]];
+		if (project_ray(p, &c->px[2 * i], o, d)) {
 			free(tgt);
-			return errbuf_set(eb, -EDOM, "deform: a mark has no ray");
+			return errbuf_set(eb, -EDOM, "deform: mark %u has no ray", i);
 		}
-		nuse = 0;
-		for (uint32_t i = 0; i < c->nf; i++) {
-			double o[3], d[3], q[3];
-			const float *v = &c->work.pos[3 * c->verts[i]];
-			if (dist[i] > 3 * c->huber)
-				continue;
-			if (project_ray(p, &c->px[2 * i], o, d)) {
-				free(tgt);
-				return errbuf_set(eb, -EDOM, "deform: mark %u has no ray", i);
-			}
-			for (int k = 0; k < 3; k++)
-				q[k] = v[k];
-			fit_ray_closest(o, d, q, &tgt[3 * nuse]);
-			use[nuse++] = c->verts[i];
-		}
-		if (!nuse) {
-			free(tgt);
-			if (r) {
-				stage_report(r, c, p, &c->work);
-				snprintf(r->change, sizeof(r->change), "nothing pulled: all %u marks are "
-					 "farther than %.0f mm from their rays after placement and shape",
-					 c->nf, 3 * c->huber);
-			}
-			return 0;
-		}
-		rc = freeform_set_marks(fc->ff, use, nuse, eb);
-		if (rc) {
-			free(tgt);
-			return rc;
-		}
+		for (int k = 0; k < 3; k++)
+			q[k] = v[k];
+		fit_ray_closest(o, d, q, &tgt[3 * i]);
+		l = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+		for (int k = 0; k < 3 && l > 0; k++)
+			d[k] /= l;
 	}
-	rc = freeform_solve(fc->ff, c->work.pos, tgt, c->work.pos, &fr, eb);
+	rc = freeform_set_marks(fc->ff, c->verts, c->nf, eb);
+	if (rc) {
+		free(tgt);
+		return rc;
+	}
+	unit = c->work.unit_mm > 0 ? c->work.unit_mm : 1;
+	rc = freeform_solve_robust(fc->ff, c->work.pos, tgt, tgt + 3 * c->nf, 3 * c->huber / unit,
+				   c->work.pos, &fr, NULL, eb);
 	free(tgt);
 	if (rc)
 		return rc;
 	if (r) {
 		stage_report(r, c, p, &c->work);
 		snprintf(r->change, sizeof(r->change), "%u marked vertices pulled onto their rays "
-			 "(%u marks farther than %.0f mm not pulled); displacement max %.2f mm, mean "
-			 "%.2f mm; %s", fr.nmarks, c->nf - nuse, 3 * c->huber, fr.max_disp_mm,
+			 "(%u of the %u pulling farther than %.0f mm held back: farther than that "
+			 "from where the other marks put them); displacement max %.2f mm, mean "
+			 "%.2f mm; %s", fr.nmarks, fr.ndown, fr.nexamined, 3 * c->huber, fr.max_disp_mm,
 			 fr.mean_disp_mm, fr.scale < 1 ? "scaled back (flips or bound)" :
 			 fr.ndamped ? "no triangle flipped after damping the field near folds" :
 			 "no triangle flipped");
