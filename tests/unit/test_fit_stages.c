@@ -69,7 +69,28 @@ static void truth_pixel(const struct scan_meta *m, const struct pose *q, const f
 	px[1] = (m->row0_height_mm - hax) / m->mm_per_row;
 }
 
-static struct session *subject_session(const struct pose *q, uint32_t *nmarks)
+/* The subject's own shape: the model, or the model with a smooth bump
+ * that no proportion of the head expresses (lowered by bump_cm at landmark
+ * bump_lm, fading to nothing bump_r_cm away). */
+struct bump {
+	int lm;
+	double cm, r_cm;
+};
+
+static void bumped(const struct session *s, const struct bump *b, const float *v, float out[3])
+{
+	memcpy(out, v, 3 * sizeof(float));
+	if (b && b->cm != 0) {
+		const float *c = &s->model.pos[3 * s->annot.landmarks[b->lm]];
+		double d = sqrt((v[0] - c[0]) * (v[0] - c[0]) + (v[1] - c[1]) * (v[1] - c[1]) +
+				(v[2] - c[2]) * (v[2] - c[2])), t = d / b->r_cm;
+		if (t < 1)
+			out[1] -= (float)(b->cm * (1 - t * t) * (1 - t * t));
+	}
+}
+
+static struct session *subject_session_bumped(const struct pose *q, const struct bump *b,
+					      uint32_t *nmarks)
 {
 	struct session *s = session_new();
 	struct session_corr c[ANNOT_LANDMARKS];
@@ -88,7 +109,9 @@ static struct session *subject_session(const struct pose *q, uint32_t *nmarks)
 			;
 		if (j < n)
 			continue;
-		truth_pixel(&s->meta, q, &s->model.pos[3 * v], px);
+		float tv[3];
+		bumped(s, b, &s->model.pos[3 * v], tv);
+		truth_pixel(&s->meta, q, tv, px);
 		c[n].vertex = v;
 		c[n].x = px[0];
 		c[n].y = px[1];
@@ -97,6 +120,11 @@ static struct session *subject_session(const struct pose *q, uint32_t *nmarks)
 	assert_int_equal(session_corr_set_all(s, c, n, &eb), 0);
 	*nmarks = n;
 	return s;
+}
+
+static struct session *subject_session(const struct pose *q, uint32_t *nmarks)
+{
+	return subject_session_bumped(q, NULL, nmarks);
 }
 
 static void test_place_recovers_pose(void **state)
@@ -381,6 +409,121 @@ static void test_fit_bad_marks(void **state)
 	session_free(s);
 }
 
+/* Triangles of the fitted mesh whose normal turned over against the model
+ * (needles, altitude under FREEFORM_SLIVER of the longest edge, excepted). */
+static uint32_t fitted_flips(const struct session *s)
+{
+	const struct mesh *a = &s->model, *b = &s->result.mesh;
+	uint32_t nf = 0;
+
+	for (uint32_t t = 0; t < a->ntris; t++) {
+		const uint32_t *tr = &a->tris[3 * t];
+		double na[3], nb[3], l2 = 0, u[3], w[3];
+		for (int m = 0; m < 2; m++) {
+			const float *p = m ? b->pos : a->pos;
+			for (int k = 0; k < 3; k++) {
+				u[k] = p[3 * tr[1] + k] - p[3 * tr[0] + k];
+				w[k] = p[3 * tr[2] + k] - p[3 * tr[0] + k];
+			}
+			double *n = m ? nb : na;
+			n[0] = u[1] * w[2] - u[2] * w[1];
+			n[1] = u[2] * w[0] - u[0] * w[2];
+			n[2] = u[0] * w[1] - u[1] * w[0];
+		}
+		for (int e = 0; e < 3; e++) {
+			const float *p = &a->pos[3 * tr[e]], *q = &a->pos[3 * tr[(e + 1) % 3]];
+			double d = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
+				   (p[2] - q[2]) * (p[2] - q[2]);
+			l2 = fmax(l2, d);
+		}
+		if (na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2] < 0 &&
+		    sqrt(na[0] * na[0] + na[1] * na[1] + na[2] * na[2]) >= FREEFORM_SLIVER * l2)
+			nf++;
+	}
+	return nf;
+}
+
+/* Pixel distance of each mark from where the fitted mesh projects its vertex. */
+static void mark_px(const struct session *s, double *err)
+{
+	for (uint32_t i = 0; i < s->st.ncorr; i++) {
+		const struct session_corr *c = &s->st.corr[i];
+		double q[2], dx;
+		project_point(&s->result.proj, &s->result.mesh.pos[3 * c->vertex], q);
+		dx = fabs(q[0] - c->x);
+		dx = fmin(dx, TW - dx);
+		err[i] = hypot(dx, q[1] - c->y);
+	}
+}
+
+/* Exact marks of a subject the head's proportions cannot follow (a jaw
+ * lowered 20 mm on one side) are still far from their rays after place and
+ * shape; the free-form stage pulls every one onto its ray. */
+static void test_fit_far_exact_marks(void **state)
+{
+	struct pose q = { { 1.0, 1.0, 1.0 }, { 0, 0, 0 }, 4.0, 0.0, -0.4, 1195 };
+	struct bump b = { 4, 2.0, 5.0 };
+	struct errbuf eb = { "" };
+	struct session *s;
+	double err[ANNOT_LANDMARKS], mx = 0;
+	uint32_t n;
+
+	(void)state;
+	s = subject_session_bumped(&q, &b, &n);
+	assert_int_equal(session_fit(s, &eb), 0);
+	mark_px(s, err);
+	for (uint32_t i = 0; i < s->st.ncorr; i++)
+		mx = fmax(mx, err[i]);
+	printf("checked: jaw lowered 20 mm on one side: after shape the marks are up to %.1f mm "
+	       "from their rays (> 9); after deform %.3f mm, every mark within %.3f px of its "
+	       "pixel (< 0.1), %u folded triangles; deform: %s\n",
+	       s->result.stage[SESSION_STAGE_SHAPE].ray_max_mm,
+	       s->result.stage[SESSION_STAGE_DEFORM].ray_max_mm, mx, fitted_flips(s),
+	       s->result.stage[SESSION_STAGE_DEFORM].change);
+	assert_true(s->result.stage[SESSION_STAGE_SHAPE].ray_max_mm > 9);
+	assert_true(s->result.stage[SESSION_STAGE_DEFORM].ray_max_mm < 0.1);
+	assert_true(mx < 0.1);
+	assert_int_equal(fitted_flips(s), 0);
+	session_free(s);
+}
+
+/* One mark far off (the nose tip marked 60 px, about 35 mm, to the side: a
+ * bad automatic landmark) would fold the mesh if pulled all the way (about
+ * 60 triangles, then damped around the fold, which loosens its neighbours'
+ * marks by up to 0.45 px): it is held back, nothing folds, and every other
+ * mark lands exactly. */
+static void test_fit_bad_mark_held_back(void **state)
+{
+	struct pose q = { { 1.03, 1.0, 0.98 }, { 0, 0, 0 }, 2.0, 0.1, -0.5, 1190 };
+	struct errbuf eb = { "" };
+	struct session *s;
+	double err[ANNOT_LANDMARKS + 1], mx = 0;
+	uint32_t n, bad = 0;
+
+	(void)state;
+	s = subject_session(&q, &n);
+	for (uint32_t i = 0; i < s->st.ncorr; i++)
+		if (s->st.corr[i].vertex == s->annot.landmarks[30])
+			bad = i;
+	assert_int_equal(session_corr_move(s, s->st.corr[bad].id, s->st.corr[bad].x + 60,
+					   s->st.corr[bad].y, &eb), 0);
+	assert_int_equal(session_fit(s, &eb), 0);
+	mark_px(s, err);
+	for (uint32_t i = 0; i < s->st.ncorr; i++)
+		if (i != bad)
+			mx = fmax(mx, err[i]);
+	printf("checked: nose tip marked 60 px aside: %u folded triangles (0), none damped, the "
+	       "other %u marks within %.3f px (< 0.05), the bad one %.1f px off (held back: > 5); "
+	       "deform: %s\n",
+	       fitted_flips(s), s->st.ncorr - 1, mx, err[bad],
+	       s->result.stage[SESSION_STAGE_DEFORM].change);
+	assert_int_equal(fitted_flips(s), 0);
+	assert_null(strstr(s->result.stage[SESSION_STAGE_DEFORM].change, "damping"));
+	assert_true(mx < 0.05);
+	assert_true(err[bad] > 5);
+	session_free(s);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -389,6 +532,8 @@ int main(void)
 		cmocka_unit_test(test_freeform_contract),
 		cmocka_unit_test(test_freeform_modified_marks),
 		cmocka_unit_test(test_fit_bad_marks),
+		cmocka_unit_test(test_fit_far_exact_marks),
+		cmocka_unit_test(test_fit_bad_mark_held_back),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
