@@ -20,10 +20,10 @@ $(BUILDDIR)/tests/fit_eval: $(OBJDIR)/tests/bench/fit_eval.o $(TEST_HELPER_OBJS)
 all: $(FIT_TOOLS)
 test-normal: $(FIT_TOOLS)
 
-## bench-fit: the fit against the truth harness on 6+ subjects -> $(BUILDDIR)/bench/fit.json
+## bench-fit: the fit against the truth harness on 6+ subjects -> $(BUILDDIR)/bench/fit.json (BENCH_FIT_ARGS="--worst 5": the worst landmarks of each fit)
 bench-fit: $(FIT_TOOLS) $(BUILDDIR)/scanfit
 	@mkdir -p $(BUILDDIR)/bench
-	$(Q)BUILDDIR=$(abspath $(BUILDDIR)) SHARED_DIR=$(SHARED_DIR) /usr/bin/python3 tests/bench/fit_bench.py
+	$(Q)BUILDDIR=$(abspath $(BUILDDIR)) SHARED_DIR=$(SHARED_DIR) /usr/bin/python3 tests/bench/fit_bench.py $(BENCH_FIT_ARGS)
 
 $(BUILDDIR)/bench/bench_fit_time: $(OBJDIR)/tests/bench/bench_fit_time.o $(ALL_LIBS)
 	@mkdir -p $(dir $@)

@@ -8,7 +8,10 @@ unfitted baseline), judges every fit with fit_eval, and writes every figure
 to $BUILDDIR/bench/fit.json with each figure against issue 8's goal.
 Exit status: 0 all goals met, 3 some goal missed (listed), 1 failure.
 
-usage: fit_bench.py [--headgen-seeds 1,2,3] [--ict-seeds 1,2,3] [--no-ict-model]
+usage: fit_bench.py [--headgen-seeds 1,2,3] [--ict-seeds 1,2,3] [--no-ict-model] [--worst N]
+
+--worst N prints, per fit with the 68 exact landmarks, its N worst landmarks
+(3D error after the similarity, mm); fit.json has every landmark's error.
 """
 import argparse
 import json
@@ -82,6 +85,7 @@ def main():
     ap.add_argument("--headgen-seeds", default="1,2,3")
     ap.add_argument("--ict-seeds", default="1,2,3")
     ap.add_argument("--no-ict-model", action="store_true")
+    ap.add_argument("--worst", type=int, default=0, metavar="N")
     a = ap.parse_args()
     os.makedirs(OUT, exist_ok=True)
     have_ict = os.path.exists(os.path.join(ICT, "generic_neutral_mesh.obj"))
@@ -134,6 +138,7 @@ def main():
                     "rms_px_before": rep.get("rms_px_before"),
                     "rms_px_after": rep.get("rms_px_after"),
                     "landmarks_3d": ev["landmarks_3d"],
+                    "per_landmark": ev.get("per_landmark"),
                     "held_out": ev["held_out"],
                     "baseline_landmarks_3d": ev["baseline"]["landmarks_3d"],
                     "baseline_held_out": ev["baseline"]["held_out"],
@@ -142,6 +147,12 @@ def main():
                 }
                 entry["fits"][tag] = f
                 who = "%s-%d %s model, %s" % (kind, seed, mname, tag)
+                if a.worst and tag == "exact68":
+                    pl = sorted((p for p in ev.get("per_landmark", []) if p.get("mm") is not None),
+                                key=lambda p: -p["mm"])[:a.worst]
+                    print("bench-fit: %s: median %.2f mm; worst landmarks (mm): %s"
+                          % (who, f["landmarks_3d"]["median_mm"],
+                             " ".join("%d:%.1f" % (p["landmark"], p["mm"]) for p in pl)), flush=True)
                 if tag == "exact68":
                     check(checks, who + ": 3D median mm", f["landmarks_3d"]["median_mm"],
                           GOAL_68_MEDIAN_MM, "<=")
