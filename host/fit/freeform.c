@@ -23,7 +23,20 @@ struct freeform {
 	uint32_t nmarks, *marks;	/* factored set (sorted, unique) */
 	uint32_t *slot;			/* given index -> position in marks */
 	uint32_t ngiven;
+	/* columns of A^-1 at vertices the robust pull examined, for the
+	 * factor as it is (dropped when it changes) */
+	uint32_t nz, *zvert;
+	double *zcol;			/* nz columns of nverts */
 };
+
+static void drop_columns(struct freeform *f)
+{
+	free(f->zvert);
+	free(f->zcol);
+	f->zvert = NULL;
+	f->zcol = NULL;
+	f->nz = 0;
+}
 
 static double cot(const float *a, const float *b, const float *c)
 {
@@ -185,6 +198,7 @@ void freeform_free(struct freeform *f)
 	cholmod_free_factor(&f->F, &f->cc);
 	cholmod_free_sparse(&f->K, &f->cc);
 	cholmod_finish(&f->cc);
+	drop_columns(f);
 	free(f->marks);
 	free(f->slot);
 	free(f->tris);
@@ -336,6 +350,7 @@ int freeform_set_marks(struct freeform *f, const uint32_t *verts, uint32_t n, st
 		free(m);
 		return 0;
 	}
+	drop_columns(f);	/* the factor changes below */
 	if (f->F && !modify_marks(f, m, nm)) {
 		free(f->marks);
 		f->marks = m;
@@ -499,6 +514,63 @@ int freeform_solve_linear(struct freeform *f, const float *base, const double *t
 	return 0;
 }
 
+static int solve_field(struct freeform *f, const float *base, const double *tgt, cholmod_dense *X,
+		       float *out, struct freeform_report *r, struct errbuf *eb);
+
+/* The columns of A^-1 at vertices v[0..nv) (from the cache, the missing
+ * ones solved for together and added); col[j] points into the cache.
+ * Returns 0 or -1. */
+static int columns(struct freeform *f, const uint32_t *v, uint32_t nv, const double **col)
+{
+	uint32_t n = f->nverts, nmiss = 0, *miss = malloc(nv * sizeof(uint32_t));
+	cholmod_dense *E = NULL, *Z = NULL;
+	int rc = -1;
+
+	if (!miss)
+		return -1;
+	for (uint32_t j = 0; j < nv; j++) {
+		uint32_t q = 0;
+		while (q < f->nz && f->zvert[q] != v[j])
+			q++;
+		if (q == f->nz)
+			miss[nmiss++] = v[j];
+	}
+	if (nmiss) {
+		uint32_t *zv = realloc(f->zvert, (f->nz + nmiss) * sizeof(uint32_t));
+		double *zc;
+		if (!zv)
+			goto out;
+		f->zvert = zv;
+		zc = realloc(f->zcol, (size_t)(f->nz + nmiss) * n * sizeof(double));
+		if (!zc)
+			goto out;
+		f->zcol = zc;
+		E = cholmod_zeros(n, nmiss, CHOLMOD_REAL, &f->cc);
+		if (!E)
+			goto out;
+		for (uint32_t j = 0; j < nmiss; j++)
+			((double *)E->x)[miss[j] + (size_t)j * n] = 1;
+		Z = cholmod_solve(CHOLMOD_A, f->F, E, &f->cc);
+		if (!Z)
+			goto out;
+		memcpy(f->zcol + (size_t)f->nz * n, Z->x, (size_t)nmiss * n * sizeof(double));
+		memcpy(f->zvert + f->nz, miss, nmiss * sizeof(uint32_t));
+		f->nz += nmiss;
+	}
+	for (uint32_t j = 0; j < nv; j++) {
+		uint32_t q = 0;
+		while (f->zvert[q] != v[j])
+			q++;
+		col[j] = f->zcol + (size_t)q * n;
+	}
+	rc = 0;
+out:
+	cholmod_free_dense(&E, &f->cc);
+	cholmod_free_dense(&Z, &f->cc);
+	free(miss);
+	return rc;
+}
+
 /* The robust pull (see freeform.h). With every mark pinned, the field x
  * solves A x = b, A = K + w sum e_s e_s^T, b = w sum g_s e_s (g: target
  * displacements). Without mark s (Sherman-Morrison on A) the vertex would
@@ -514,8 +586,10 @@ int freeform_solve_robust(struct freeform *f, const float *base, const double *t
 {
 	uint32_t n = f->nverts, nm = f->nmarks, ns = 0, ndown = 0, *cnt = NULL, *sus = NULL;
 	double *g = NULL, *t2 = NULL, w = FREEFORM_PIN * f->kscale;
-	cholmod_dense *X = NULL, *E = NULL, *Z = NULL;
+	cholmod_dense *X = NULL;
 	struct freeform_report rr;
+	const double **zc = NULL;
+	double *dg = NULL;
 	float *first = NULL;
 	int rc = 0;
 
@@ -549,34 +623,50 @@ int freeform_solve_robust(struct freeform *f, const float *base, const double *t
 			omega[i] = 1;
 	if (!ns)
 		goto solve;
-	/* first every mark all the way: weights only where that folds the mesh */
+	/* first every mark all the way: weights only where that folds the mesh
+	 * or exceeds the bound */
+	X = solve_once(f, base, tgt);
 	first = malloc(3 * sizeof(float) * n);
-	if (!first) {
+	if (!X || !first) {
+		rc = errbuf_set(eb, X ? -ENOMEM : -EDOM, "free-form: %s",
+				X ? "out of memory" : "the solve failed");
+		goto out;
+	}
+	{
+		const double *xx = X->x;
+		double maxd2 = 0;
+		for (uint32_t i = 0; i < n; i++) {
+			double d2 = 0;
+			for (int k = 0; k < 3; k++) {
+				first[3 * i + k] = (float)(base[3 * i + k] + xx[i + (size_t)k * n]);
+				d2 += xx[i + (size_t)k * n] * xx[i + (size_t)k * n];
+			}
+			maxd2 = fmax(maxd2, d2);
+		}
+		if (sqrt(maxd2) * f->unit_mm <= FREEFORM_MAX_MM && !count_flips(f, base, first)) {
+			rc = solve_field(f, base, tgt, X, out, &rr, eb);
+			X = NULL;	/* consumed */
+			if (!rc) {
+				rr.nexamined = ns;
+				if (r)
+					*r = rr;
+			}
+			goto out;
+		}
+	}
+	zc = malloc(ns * (sizeof(double *) + sizeof(uint32_t)));
+	if (!zc) {
 		rc = errbuf_set(eb, -ENOMEM, "free-form: out of memory");
 		goto out;
 	}
-	rc = freeform_solve(f, base, tgt, first, &rr, eb);
-	if (rc)
-		goto out;
-	if (!rr.flipped && rr.scale == 1) {
-		memcpy(out, first, 3 * sizeof(float) * n);
-		rr.nexamined = ns;
-		if (r)
-			*r = rr;
-		goto out;
-	}
-	X = solve_once(f, base, tgt);
-	E = cholmod_zeros(n, ns, CHOLMOD_REAL, &f->cc);
-	if (!X || !E) {
-		rc = errbuf_set(eb, -EDOM, "free-form: the solve failed");
-		goto out;
-	}
-	for (uint32_t j = 0; j < ns; j++)
-		((double *)E->x)[f->marks[sus[j]] + (size_t)j * n] = 1;
-	Z = cholmod_solve(CHOLMOD_A, f->F, E, &f->cc);	/* columns of A^-1 */
-	if (!Z) {
-		rc = errbuf_set(eb, -EDOM, "free-form: the solve failed");
-		goto out;
+	{
+		uint32_t *zv = (uint32_t *)(zc + ns);
+		for (uint32_t j = 0; j < ns; j++)
+			zv[j] = f->marks[sus[j]];
+		if (columns(f, zv, ns, zc)) {
+			rc = errbuf_set(eb, -EDOM, "free-form: the solve failed");
+			goto out;
+		}
 	}
 	t2 = malloc(3 * sizeof(double) * f->ngiven);
 	if (!t2) {
@@ -584,9 +674,14 @@ int freeform_solve_robust(struct freeform *f, const float *base, const double *t
 		goto out;
 	}
 	memcpy(t2, tgt, 3 * sizeof(double) * f->ngiven);
+	dg = calloc(3 * (size_t)ns, sizeof(double));
+	if (!dg) {
+		rc = errbuf_set(eb, -ENOMEM, "free-form: out of memory");
+		goto out;
+	}
 	for (uint32_t j = 0; j < ns; j++) {
 		uint32_t sl = sus[j], v = f->marks[sl];
-		double h = w * ((double *)Z->x)[v + (size_t)j * n], pred[3], e[3], e2 = 0, om, ud = 0;
+		double h = w * zc[j][v], pred[3], e[3], e2 = 0, om, ud = 0;
 		const double *xx = X->x, *u = NULL;
 		if (!(h < 1))
 			continue;	/* no other mark reaches it: nothing to compare with */
@@ -606,6 +701,8 @@ int freeform_solve_robust(struct freeform *f, const float *base, const double *t
 			continue;
 		om = c / sqrt(e2);
 		ndown++;
+		for (int k = 0; k < 3; k++)	/* the new target minus the old, as a displacement */
+			dg[3 * j + k] = pred[k] + om * e[k] - g[3 * sl + k];
 		for (uint32_t i = 0; i < f->ngiven; i++) {
 			if (f->slot[i] != sl)
 				continue;
@@ -615,6 +712,25 @@ int freeform_solve_robust(struct freeform *f, const float *base, const double *t
 				omega[i] = om;
 		}
 	}
+	/* the field for the new targets: x + sum_j A^-1 e_j w dg_j (linear in them) */
+	{
+		double *xx = X->x;
+		for (uint32_t j = 0; j < ns; j++)
+			for (int k = 0; k < 3; k++) {
+				double a = w * dg[3 * j + k];
+				if (a == 0)
+					continue;
+				for (uint32_t i = 0; i < n; i++)
+					xx[i + (size_t)k * n] += a * zc[j][i];
+			}
+	}
+	rc = solve_field(f, base, t2, X, out, r, eb);
+	X = NULL;	/* consumed */
+	if (!rc && r) {
+		r->ndown = ndown;
+		r->nexamined = ns;
+	}
+	goto out;
 solve:
 	rc = freeform_solve(f, base, t2 ? t2 : tgt, out, r, eb);
 	if (!rc && r) {
@@ -623,8 +739,8 @@ solve:
 	}
 out:
 	cholmod_free_dense(&X, &f->cc);
-	cholmod_free_dense(&E, &f->cc);
-	cholmod_free_dense(&Z, &f->cc);
+	free(zc);
+	free(dg);
 	free(g);
 	free(cnt);
 	free(sus);
@@ -633,23 +749,21 @@ out:
 	return rc;
 }
 
-int freeform_solve(struct freeform *f, const float *base, const double *tgt, float *out,
-		   struct freeform_report *r, struct errbuf *eb)
+/* The field X (solve_once's, consumed) made safe: damped around folds,
+ * scaled back against what still folds or exceeds the bound, into out. */
+static int solve_field(struct freeform *f, const float *base, const double *tgt, cholmod_dense *X,
+		       float *out, struct freeform_report *r, struct errbuf *eb)
 {
-	cholmod_dense *X;
 	double *xx, scale = 1, maxd = 0, sumd = 0, maxe = 0;
 	uint32_t n = f->nverts, flips0 = 0, ndamp = 0;
 	float *tmp;
 
-	if (!f->F || !f->nmarks)
-		return errbuf_set(eb, -EINVAL, "free-form: no marked vertices set");
-	tmp = malloc(3 * sizeof(float) * n);
-	if (!tmp)
-		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
-	X = solve_once(f, base, tgt);
-	if (!X) {
-		free(tmp);
+	if (!X)
 		return errbuf_set(eb, -EDOM, "free-form: the solve failed");
+	tmp = malloc(3 * sizeof(float) * n);
+	if (!tmp) {
+		cholmod_free_dense(&X, &f->cc);
+		return errbuf_set(eb, -ENOMEM, "free-form: out of memory");
 	}
 	xx = X->x;
 	for (int round = 0; round <= FREEFORM_DAMP_ROUNDS; round++) {
@@ -713,4 +827,12 @@ int freeform_solve(struct freeform *f, const float *base, const double *tgt, flo
 		r->ndown = r->nexamined = 0;
 	}
 	return 0;
+}
+
+int freeform_solve(struct freeform *f, const float *base, const double *tgt, float *out,
+		   struct freeform_report *r, struct errbuf *eb)
+{
+	if (!f->F || !f->nmarks)
+		return errbuf_set(eb, -EINVAL, "free-form: no marked vertices set");
+	return solve_field(f, base, tgt, solve_once(f, base, tgt), out, r, eb);
 }
