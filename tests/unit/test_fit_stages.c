@@ -334,6 +334,67 @@ static void test_freeform_modified_marks(void **state)
 	annot_free(&a);
 }
 
+/* The robust pull's cached columns of A^-1 (kept while the factor is)
+ * give what a fresh object computes: the second solve of f reuses them,
+ * g solves the same targets from nothing. */
+static void test_freeform_robust_cache(void **state)
+{
+	struct headgen_params hp;
+	struct mesh m = { 0 };
+	struct annotations a;
+	struct errbuf eb = { "" };
+	struct freeform *f, *g;
+	struct freeform_report rf, rg;
+	uint32_t verts[ANNOT_LANDMARKS], nose = 0;
+	double tgt[3 * ANNOT_LANDMARKS], maxd = 0, moved = 0;
+	float *of, *og;
+
+	(void)state;
+	headgen_params_default(&hp);
+	assert_int_equal(headgen_build(&hp, &m, &a, &eb), 0);
+	f = freeform_new(&m, &eb);
+	g = freeform_new(&m, &eb);
+	assert_non_null(f);
+	assert_non_null(g);
+	for (int i = 0; i < ANNOT_LANDMARKS; i++) {
+		verts[i] = a.landmarks[i];
+		for (int k = 0; k < 3; k++)
+			tgt[3 * i + k] = m.pos[3 * verts[i] + k] + (k == 1 ? 0.1 : 0);
+		if (i == 30)
+			nose = (uint32_t)i;
+	}
+	tgt[3 * nose] += 4.0;	/* the nose tip 40 mm aside: folds when pulled all the way */
+	of = malloc(3 * sizeof(float) * m.nverts);
+	og = malloc(3 * sizeof(float) * m.nverts);
+	assert_int_equal(freeform_set_marks(f, verts, ANNOT_LANDMARKS, &eb), 0);
+	assert_int_equal(freeform_solve_robust(f, m.pos, tgt, NULL, 0.9, of, &rf, NULL, &eb), 0);
+	assert_int_equal(rf.ndown, 1);
+	tgt[3 * nose + 1] += 0.3;	/* a drag, and a mouth corner 20 mm aside: one cached column, one new */
+	tgt[3 * 48] -= 2.0;
+	assert_int_equal(freeform_set_marks(f, verts, ANNOT_LANDMARKS, &eb), 0);
+	assert_int_equal(freeform_solve_robust(f, m.pos, tgt, NULL, 0.9, of, &rf, NULL, &eb), 0);
+	assert_int_equal(freeform_set_marks(g, verts, ANNOT_LANDMARKS, &eb), 0);
+	assert_int_equal(freeform_solve_robust(g, m.pos, tgt, NULL, 0.9, og, &rg, NULL, &eb), 0);
+	for (uint32_t i = 0; i < 3 * m.nverts; i++) {
+		maxd = fmax(maxd, fabs((double)of[i] - og[i]) * 10);
+		moved = fmax(moved, fabs((double)og[i] - m.pos[i]) * 10);
+	}
+	printf("checked: nose tip pulled 40 mm aside among 68 marks: held back; then with a mouth "
+	       "corner 20 mm aside too (%u of %u examined held back), moves up to %.2f mm; the solve "
+	       "with a cached column differs from a fresh one by %.2g mm (< 1e-4)\n", rf.ndown,
+	       rf.nexamined, moved, maxd);
+	assert_int_equal(rf.nexamined, 2);
+	assert_int_equal(rg.ndown, 2);
+	assert_true(moved > 1.0);
+	assert_true(maxd < 1e-4);
+	free(of);
+	free(og);
+	freeform_free(f);
+	freeform_free(g);
+	mesh_free(&m);
+	annot_free(&a);
+}
+
 /* Bad marks are refused naming the stage and the mark; the session, its
  * state and its last result, stay as they were. */
 static void test_fit_bad_marks(void **state)
@@ -531,6 +592,7 @@ int main(void)
 		cmocka_unit_test(test_place_bad_input),
 		cmocka_unit_test(test_freeform_contract),
 		cmocka_unit_test(test_freeform_modified_marks),
+		cmocka_unit_test(test_freeform_robust_cache),
 		cmocka_unit_test(test_fit_bad_marks),
 		cmocka_unit_test(test_fit_far_exact_marks),
 		cmocka_unit_test(test_fit_bad_mark_held_back),
