@@ -60,6 +60,31 @@ struct gui_modelview {
 	int dragging;
 	unsigned frames;
 	char gl_renderer[128];
+	int residual_colours;		/* vertices coloured by the residual field */
+	int ramp_on_gpu;		/* the colour ramp is the uploaded texture */
+	struct image ramp;		/* residual 0 .. GUI_RESIDUAL_FULL_PX */
+	double field_max_px, field_marks_max_px;	/* of the last coloured upload */
+};
+#define GUI_RESIDUAL_FULL_PX 10.0	/* residual drawn in the ramp's last colour */
+
+/* A slider bound to one parameter override (session_set_tparam): the
+ * model's scale or a template parameter. */
+struct gui;
+struct gui_slider {
+	struct gui *g;
+	GtkWidget *scale;
+	char target[SESSION_NAME_MAX], name[SESSION_NAME_MAX];
+	char test_name[2 * SESSION_NAME_MAX + 8];	/* "scale-height", "param-mouth.l_scale" */
+	double rest, lo, hi;		/* shown when not overridden; the range */
+	int live;			/* a drag's step is in the session (one undo step) */
+};
+#define GUI_SLIDERS_MAX 40
+struct gui_params {
+	GtkWidget *box, *tbox, *reset;
+	struct gui_slider sl[GUI_SLIDERS_MAX];
+	int n, nscale;
+	int pressed;			/* the slider a pointer button holds, -1 */
+	int updating;
 };
 
 struct gui_panel {
@@ -68,7 +93,7 @@ struct gui_panel {
 	GtkWidget *stage[SESSION_STAGES];
 	GtkWidget *fit, *undo, *redo;
 	GtkWidget *preset[3];		/* 3D view: front, three-quarter, profile */
-	GtkWidget *counts, *residuals, *method;
+	GtkWidget *counts, *residuals, *method, *colour_residual;
 	int updating;			/* set while the panel follows the state */
 };
 
@@ -123,6 +148,9 @@ struct gui {
 	GtkApplication *app;
 	GtkWindow *win;
 	GtkWidget *banner, *status;
+	GtkWidget *side_scroll;		/* the side panel's scrolled window */
+	char where_pending[80];		/* a "where" answered after the panel scrolled */
+	gulong where_handler;
 	struct session *s;
 	char session_path[SESSION_PATH_MAX];
 	int dirty;			/* changed since opened / saved */
@@ -130,6 +158,7 @@ struct gui {
 	struct gui_texview tv;
 	struct gui_modelview mv;
 	struct gui_panel panel;
+	struct gui_params params;
 	struct gui_station station;
 	struct gui_latency lat;
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
@@ -194,6 +223,14 @@ void panel_update(struct gui *g);
  * "assoc-pairwise", "assoc-sides", "stage-NAME", "view-front",
  * "view-three-quarter", "view-profile"), or NULL. */
 GtkWidget *panel_widget(struct gui *g, const char *name);
+
+struct cJSON;
+/* params.c: model scale and template parameter sliders */
+GtkWidget *params_new(struct gui *g);
+void params_model_changed(struct gui *g);	/* rebuilds the template sliders */
+void params_update(struct gui *g);		/* the sliders follow the state */
+GtkWidget *params_widget(struct gui *g, const char *name);	/* by test name, or NULL */
+void params_dump(struct gui *g, struct cJSON *o);	/* "params": [...] */
 
 /* station_panel.c */
 GtkWidget *station_panel_new(struct gui *g);

@@ -171,6 +171,7 @@ static void gui_inputs_changed(struct gui *g, const char *what, int remap)
 	texview_texture_changed(g);
 	g->mv.tex_gen++;	/* the 3D view uploads the texture again */
 	modelview_reset(g, RENDER_AZ_FRONT);
+	params_model_changed(g);
 	gui_changed_remap(g, what, remap);
 	gui_title(g);
 }
@@ -416,7 +417,7 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	gtk_paned_set_position(GTK_PANED(views), 520);
 	gtk_paned_set_start_child(GTK_PANED(paned), views);
 	side = panel_new(g);
-	scroll = gtk_scrolled_window_new();
+	scroll = g->side_scroll = gtk_scrolled_window_new();
 	gtk_scrolled_window_set_child(GTK_SCROLLED_WINDOW(scroll), side);
 	gtk_scrolled_window_set_policy(GTK_SCROLLED_WINDOW(scroll), GTK_POLICY_NEVER,
 				       GTK_POLICY_AUTOMATIC);
@@ -541,6 +542,7 @@ int main(int argc, char **argv)
 	if (g.tv.surface)
 		cairo_surface_destroy(g.tv.surface);
 	session_free(g.s);
+	image_free(&g.mv.ramp);
 	latency_free(&g);
 	return rc;
 }

@@ -52,6 +52,50 @@ static void dump_rect(struct gui *g, cJSON *o, const char *name, GtkWidget *w)
 	cJSON_AddNumberToObject(r, "height", gtk_widget_get_height(w));
 }
 
+/* "result": the fitted mesh (bounds, a position checksum) and the panel's
+ * residuals: per organ px (the session's) and mm (session_residuals_mm). */
+static void gui_result_dump(struct gui *g, cJSON *o)
+{
+	const struct session_result *r = &g->s->result;
+	cJSON *a = cJSON_AddObjectToObject(o, "result"), *b, *rs;
+	struct session_organ_mm mm[RESIDUAL_GROUPS + 1];
+	struct errbuf eb = { "" };
+	double sum = 0;
+
+	cJSON_AddBoolToObject(a, "valid", r->valid);
+	if (!r->valid || !r->mesh.nverts)
+		return;
+	{
+		float lo[3], hi[3];
+		mesh_bounds(&r->mesh, lo, hi);
+		b = cJSON_AddArrayToObject(a, "bounds");
+		for (int k = 0; k < 3; k++)
+			cJSON_AddItemToArray(b, cJSON_CreateNumber(lo[k]));
+		for (int k = 0; k < 3; k++)
+			cJSON_AddItemToArray(b, cJSON_CreateNumber(hi[k]));
+	}
+	for (uint32_t i = 0; i < 3 * r->mesh.nverts; i++)
+		sum += (double)r->mesh.pos[i] * (double)(i % 7 + 1);
+	cJSON_AddNumberToObject(a, "checksum", sum);
+	rs = cJSON_AddArrayToObject(a, "residuals");
+	if (session_residuals_mm(g->s, mm, &eb))
+		return;
+	for (int gi = 0; gi <= RESIDUAL_GROUPS; gi++) {
+		cJSON *x;
+		if (!mm[gi].n)
+			continue;
+		x = cJSON_CreateObject();
+		cJSON_AddStringToObject(x, "organ", gi == RESIDUAL_GROUPS ? "overall"
+					: residual_group_name((enum residual_group)gi));
+		cJSON_AddNumberToObject(x, "n", mm[gi].n);
+		cJSON_AddNumberToObject(x, "rms_mm", mm[gi].rms_mm);
+		cJSON_AddNumberToObject(x, "median_mm", mm[gi].median_mm);
+		cJSON_AddNumberToObject(x, "max_mm", mm[gi].max_mm);
+		cJSON_AddItemToArray(rs, x);
+	}
+	cJSON_AddStringToObject(a, "panel_text", gtk_label_get_text(GTK_LABEL(g->panel.residuals)));
+}
+
 /* {"session": <the session file's JSON>, "app": {...}, "texture_view": {...},
  * "model_view": {...}}: what the tests assert on. */
 static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
@@ -97,6 +141,11 @@ static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
 	cJSON_AddNumberToObject(a, "frames", g->mv.frames);
 	cJSON_AddStringToObject(a, "gl_renderer", g->mv.gl_renderer);
 	dump_rect(g, a, "rect", g->mv.area);
+	cJSON_AddBoolToObject(a, "residual_colours", g->mv.residual_colours);
+	cJSON_AddNumberToObject(a, "field_max_px", g->mv.field_max_px);
+	cJSON_AddNumberToObject(a, "field_marks_max_px", g->mv.field_marks_max_px);
+	gui_result_dump(g, o);
+	params_dump(g, o);
 	station_panel_dump(g, o);
 	return o;
 }
@@ -159,6 +208,64 @@ static int gui_snapshot(struct gui *g, const char *path, struct errbuf *eb)
 	return rc;
 }
 
+static void gui_where_answer(struct gui *g, const char *name)
+{
+	GtkWidget *w = panel_widget(g, name);
+	double X, Y;
+
+	if (!w || !gtk_widget_get_mapped(w)) {
+		gui_test_event(g, "where none");
+		return;
+	}
+	gui_widget_to_window(g, w, gtk_widget_get_width(w) / 2.0, gtk_widget_get_height(w) / 2.0,
+			     &X, &Y);
+	gui_test_event(g, "where %.3f %.3f %d", X, Y, gtk_widget_get_sensitive(w));
+}
+
+static void gui_where_after_paint(GdkFrameClock *fc, gpointer data)
+{
+	struct gui *g = data;
+
+	g_signal_handler_disconnect(fc, g->where_handler);
+	g->where_handler = 0;
+	gui_where_answer(g, g->where_pending);
+}
+
+/* "where NAME": a control of the side panel outside its visible part is
+ * scrolled into view first, and the answer waits for the frame that shows
+ * it there. */
+static void gui_where(struct gui *g, const char *name)
+{
+	GtkWidget *w = panel_widget(g, name), *child;
+	GtkAdjustment *adj;
+	double x, y, top, page;
+
+	if (!w || !gtk_widget_get_mapped(w) || !g->side_scroll || g->where_handler ||
+	    !gtk_widget_is_ancestor(w, g->side_scroll)) {
+		gui_where_answer(g, name);
+		return;
+	}
+	child = g->panel.box;	/* the scrolled content, in its own coordinates */
+	adj = gtk_scrolled_window_get_vadjustment(GTK_SCROLLED_WINDOW(g->side_scroll));
+	if (!child || !gtk_widget_is_ancestor(w, child) ||
+	    !gtk_widget_translate_coordinates(w, child, 0, 0, &x, &y)) {
+		gui_where_answer(g, name);
+		return;
+	}
+	top = gtk_adjustment_get_value(adj);
+	page = gtk_adjustment_get_page_size(adj);
+	if (y >= top && y + gtk_widget_get_height(w) <= top + page) {
+		gui_where_answer(g, name);
+		return;
+	}
+	/* the viewport shows the content's [top, top + page) */
+	gtk_adjustment_set_value(adj, y + gtk_widget_get_height(w) / 2.0 - page / 2);
+	snprintf(g->where_pending, sizeof(g->where_pending), "%s", name);
+	g->where_handler = g_signal_connect(gtk_widget_get_frame_clock(GTK_WIDGET(g->win)),
+					    "after-paint", G_CALLBACK(gui_where_after_paint), g);
+	gtk_widget_queue_draw(GTK_WIDGET(g->win));
+}
+
 /* One command line from the test driver; every command answers one line. */
 static void gui_test_command(struct gui *g, char *line)
 {
@@ -199,14 +306,7 @@ static void gui_test_command(struct gui *g, char *line)
 		}
 	} else if (!strcmp(line, "where") && arg) {
 		/* the centre of a panel control, in window coordinates */
-		GtkWidget *w = panel_widget(g, arg);
-		if (!w || !gtk_widget_get_mapped(w)) {
-			gui_test_event(g, "where none");
-		} else {
-			gui_widget_to_window(g, w, gtk_widget_get_width(w) / 2.0,
-					     gtk_widget_get_height(w) / 2.0, &X, &Y);
-			gui_test_event(g, "where %.3f %.3f %d", X, Y, gtk_widget_get_sensitive(w));
-		}
+		gui_where(g, arg);
 	} else if (!strcmp(line, "latency")) {
 		/* edit -> frame: samples, p50, p95, max (ms); "latency reset" clears */
 		unsigned n;

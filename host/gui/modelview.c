@@ -1,5 +1,6 @@
 /* modelview.c - the 3D view: a GtkGLArea running the project's renderer (host/render/render.c) on the current mapping; orbit, zoom, pick. */
 #include <epoxy/gl.h>
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -43,12 +44,76 @@ void modelview_reset(struct gui *g, double azimuth_deg)
 		gtk_gl_area_queue_render(GTK_GL_AREA(g->mv.area));
 }
 
+/* The colour ramp of the residual field: blue (0 px), cyan, green, yellow,
+ * red (GUI_RESIDUAL_FULL_PX and more), 256 texels wide. */
+static int mv_ramp(struct gui *g)
+{
+	static const float stops[5][3] = { { 0.1f, 0.2f, 0.9f }, { 0.0f, 0.8f, 0.9f },
+					   { 0.1f, 0.85f, 0.2f }, { 0.95f, 0.9f, 0.1f },
+					   { 0.9f, 0.1f, 0.1f } };
+	struct image *im = &g->mv.ramp;
+
+	if (im->pixels)
+		return 0;
+	if (image_alloc(im, 256, 2, 3))
+		return -ENOMEM;
+	for (int x = 0; x < 256; x++) {
+		double t = x / 255.0 * 4;
+		int k = t >= 4 ? 3 : (int)t;
+		double f = t - k;
+		for (int c = 0; c < 3; c++) {
+			uint8_t v = (uint8_t)lround(255 * ((1 - f) * stops[k][c] + f * stops[k + 1][c]));
+			im->pixels[3 * x + c] = im->pixels[3 * (256 + x) + c] = v;
+		}
+	}
+	return 0;
+}
+
+/* m with each vertex's texture coordinate on the ramp at its residual. */
+static int mv_residual_mesh(struct gui *g, const struct mesh *m, struct mesh *out,
+			    struct errbuf *eb)
+{
+	double *field = malloc((size_t)m->nverts * sizeof(double));
+	float *uv = malloc((size_t)m->nverts * 2 * sizeof(float));
+	int rc;
+
+	if (!field || !uv || mv_ramp(g)) {
+		free(field);
+		free(uv);
+		return errbuf_set(eb, -ENOMEM, "out of memory");
+	}
+	rc = session_residual_field(g->s, field, eb);
+	if (rc) {
+		free(field);
+		free(uv);
+		return rc;
+	}
+	g->mv.field_max_px = g->mv.field_marks_max_px = 0;
+	for (uint32_t v = 0; v < m->nverts; v++) {
+		double t = fmin(field[v] / GUI_RESIDUAL_FULL_PX, 1);
+		g->mv.field_max_px = fmax(g->mv.field_max_px, field[v]);
+		uv[2 * v] = (float)((0.5 + 255 * t) / 256);
+		uv[2 * v + 1] = 0.5f;
+	}
+	for (uint32_t i = 0; i < g->s->st.ncorr; i++)
+		if (g->s->st.corr[i].vertex < m->nverts)
+			g->mv.field_marks_max_px = fmax(g->mv.field_marks_max_px,
+							field[g->s->st.corr[i].vertex]);
+	free(field);
+	*out = *m;
+	out->uv = uv;
+	out->corner_uv = NULL;
+	return 0;
+}
+
 /* Feature points: every correspondence's vertex and the pending picks. */
 static int mv_upload(struct gui *g, struct errbuf *eb)
 {
 	const struct session *s = g->s;
 	int textured;
 	const struct mesh *m = mv_mesh(g, &textured);
+	struct mesh coloured = { 0 };
+	int ramp = 0;
 	uint32_t n = s->st.ncorr + s->st.npending, k = 0;
 	float *pts = n ? malloc((size_t)n * 3 * sizeof(float)) : NULL;
 	struct render_scene sc = { 0 };
@@ -67,8 +132,22 @@ static int mv_upload(struct gui *g, struct errbuf *eb)
 	sc.points = pts;
 	sc.npoints = k;
 	sc.texture_unchanged = textured && g->mv.tex_uploaded == g->mv.tex_gen + 1;
+	if (g->mv.residual_colours && s->result.valid && m == &s->result.mesh &&
+	    !mv_residual_mesh(g, m, &coloured, eb)) {
+		ramp = 1;
+		sc.mesh = &coloured;
+		sc.texture = &g->mv.ramp;
+		sc.texture_unchanged = g->mv.ramp_on_gpu;
+	}
 	rc = render_gl_set_scene(g->mv.gl, &sc, eb);
-	g->mv.tex_uploaded = rc == 0 && textured ? g->mv.tex_gen + 1 : 0;
+	if (ramp) {
+		g->mv.ramp_on_gpu = rc == 0;
+		g->mv.tex_uploaded = 0;
+		free(coloured.uv);
+	} else {
+		g->mv.ramp_on_gpu = 0;
+		g->mv.tex_uploaded = rc == 0 && textured ? g->mv.tex_gen + 1 : 0;
+	}
 	free(pts);
 	return rc;
 }

@@ -1,4 +1,4 @@
-/* panel.c - the side panel: association mode, fit stages and the fit, undo/redo, the per-organ residuals. */
+/* panel.c - the side panel: association mode, fit stages and the fit, undo/redo, model scale and template sliders (params.c), the per-organ residuals in px and mm. */
 #include <stdio.h>
 #include <string.h>
 
@@ -72,6 +72,18 @@ static void on_view(GtkButton *b, gpointer data)
 	modelview_reset(g, !strcmp(name, "Profile") ? RENDER_AZ_PROFILE
 			   : !strcmp(name, "¾") ? RENDER_AZ_THREE_QUARTER : RENDER_AZ_FRONT);
 	gui_test_event(g, "view preset %s", name);
+}
+
+static void on_colour_residual(GtkCheckButton *b, gpointer data)
+{
+	struct gui *g = data;
+
+	if (g->panel.updating)
+		return;
+	/* a view setting, not an edit of the session */
+	g->mv.residual_colours = gtk_check_button_get_active(b);
+	modelview_scene_changed(g);
+	gui_test_event(g, "view residual-colours %d", g->mv.residual_colours);
 }
 
 static GtkWidget *panel_heading(const char *text)
@@ -153,6 +165,9 @@ GtkWidget *panel_new(struct gui *g)
 	gtk_widget_set_margin_top(row, 6);
 	gtk_box_append(GTK_BOX(box), row);
 
+	gtk_box_append(GTK_BOX(box), panel_heading("Model scale and templates"));
+	gtk_box_append(GTK_BOX(box), params_new(g));
+
 	gtk_box_append(GTK_BOX(box), panel_heading("3D view"));
 	row = gtk_box_new(GTK_ORIENTATION_HORIZONTAL, 4);
 	{
@@ -166,13 +181,30 @@ GtkWidget *panel_new(struct gui *g)
 	}
 	gtk_box_append(GTK_BOX(box), row);
 
-	gtk_box_append(GTK_BOX(box), panel_heading("Residuals (texture px)"));
+	p->colour_residual = gtk_check_button_new_with_label("Colour the model by residual");
+	gtk_widget_set_tooltip_text(p->colour_residual, "blue: the fitted model explains the "
+				    "texture there; red: the feature patches move it 10 px or more");
+	g_signal_connect(p->colour_residual, "toggled", G_CALLBACK(on_colour_residual), g);
+	gtk_box_append(GTK_BOX(box), p->colour_residual);
+
+	gtk_box_append(GTK_BOX(box), panel_heading("Residuals (texture px; mm to the rays)"));
 	p->residuals = panel_text();
 	gtk_widget_add_css_class(p->residuals, "mono");
 	gtk_box_append(GTK_BOX(box), p->residuals);
 	p->method = panel_text();
 	gtk_box_append(GTK_BOX(box), p->method);
 	return box;
+}
+
+/* The residual group of a result row's name; "overall": RESIDUAL_GROUPS. */
+static int panel_group_index(const char *name)
+{
+	if (!strcmp(name, "overall"))
+		return RESIDUAL_GROUPS;
+	for (int g = 0; g < RESIDUAL_GROUPS; g++)
+		if (!strcmp(name, residual_group_name((enum residual_group)g)))
+			return g;
+	return -1;
 }
 
 /* The panel follows the state (after every change, undo and redo). */
@@ -212,6 +244,7 @@ void panel_update(struct gui *g)
 	snprintf(buf, sizeof(buf), "Redo %s", rd ? rd : "");
 	gtk_button_set_label(GTK_BUTTON(p->redo), rd ? buf : "Redo");
 	gtk_widget_set_sensitive(p->redo, rd != NULL);
+	params_update(g);
 
 	if (!r->valid || !r->nres) {
 		gtk_label_set_text(GTK_LABEL(p->residuals), r->valid ? "no feature residuals"
@@ -219,12 +252,24 @@ void panel_update(struct gui *g)
 		gtk_label_set_text(GTK_LABEL(p->method), "");
 		return;
 	}
-	n += (size_t)snprintf(buf + n, sizeof(buf) - n, "%-11s %4s %7s %7s %7s\n", "organ", "n",
-			      "before", "after", "max");
-	for (uint32_t i = 0; i < r->nres && n < sizeof(buf); i++)
-		n += (size_t)snprintf(buf + n, sizeof(buf) - n, "%-11s %4u %7.2f %7.2f %7.2f\n",
-				      r->res[i].name, r->res[i].n, r->res[i].rms_before,
-				      r->res[i].rms_after, r->res[i].max_after);
+	{
+		struct session_organ_mm mm[RESIDUAL_GROUPS + 1];
+		struct errbuf eb = { "" };
+		int have_mm = !session_residuals_mm(s, mm, &eb);
+
+		n += (size_t)snprintf(buf + n, sizeof(buf) - n, "%-10s %3s %6s %6s %6s %6s\n",
+				      "organ", "n", "px bef", "px", "px max", "mm");
+		for (uint32_t i = 0; i < r->nres && n < sizeof(buf); i++) {
+			int gi = panel_group_index(r->res[i].name);
+			char mmtxt[16] = "-";
+			if (have_mm && gi >= 0 && mm[gi].n)
+				snprintf(mmtxt, sizeof(mmtxt), "%.2f", mm[gi].rms_mm);
+			n += (size_t)snprintf(buf + n, sizeof(buf) - n,
+					      "%-10s %3u %6.2f %6.2f %6.2f %6s\n", r->res[i].name,
+					      r->res[i].n, r->res[i].rms_before, r->res[i].rms_after,
+					      r->res[i].max_after, mmtxt);
+		}
+	}
 	for (int k = 0; k < SESSION_STAGES && n < sizeof(buf); k++)
 		if (r->stage[k].ran)
 			n += (size_t)snprintf(buf + n, sizeof(buf) - n, "%s: %.2f px, rays %.1f mm\n",
@@ -249,6 +294,8 @@ GtkWidget *panel_widget(struct gui *g, const char *name)
 	if (!strcmp(name, "view-front")) return p->preset[0];
 	if (!strcmp(name, "view-three-quarter")) return p->preset[1];
 	if (!strcmp(name, "view-profile")) return p->preset[2];
+	if (!strcmp(name, "colour-residual")) return p->colour_residual;
+	if (params_widget(g, name)) return params_widget(g, name);
 	for (int k = 0; k < SESSION_STAGES; k++)
 		if (!strncmp(name, "stage-", 6) &&
 		    !strcmp(name + 6, session_stage_name((enum session_stage)k)))

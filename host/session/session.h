@@ -259,7 +259,27 @@ const char *session_stage_name(enum session_stage st);
  * mask. Returns 0 or -EINVAL naming the unknown word. */
 int session_stages_parse(const char *list, uint32_t *mask, struct errbuf *eb);
 
-/* Sets (or with isnan(value) removes) one template parameter override. */
+/* The model's own scale, kept among the parameter overrides as target
+ * SESSION_SCALE_TARGET with parameter "width", "height" or "depth" (model
+ * axes x, y, z): a factor in [SESSION_SCALE_MIN, SESSION_SCALE_MAX] applied
+ * after placement and shape (so session_remap follows it), about the
+ * centroid of the marked vertices; the free-form deformation and the
+ * templates then work on the scaled model. Unset: 1. */
+#define SESSION_SCALE_TARGET "model"
+#define SESSION_SCALE_MIN    0.8
+#define SESSION_SCALE_MAX    1.25
+#define SESSION_SCALE_AXES   3
+/* "width", "height", "depth"; NULL out of range. */
+const char *session_scale_name(int axis);
+/* The factor along axis (1 when not set). */
+double session_scale(const struct session *s, int axis);
+/* Checks one override as session_set_tparam does: the model's scale
+ * (SESSION_SCALE_TARGET) or a template parameter (template_param_check). */
+int session_param_check(const struct session *s, const char *target, const char *name,
+			double value, struct errbuf *eb);
+
+/* Sets (or with isnan(value) removes) one template parameter override, or
+ * the model's scale (target SESSION_SCALE_TARGET). One undo step. */
 int session_set_tparam(struct session *s, const char *curve, const char *name,
 		       double value, struct errbuf *eb);
 /* Fits the templates to the correspondences, deforms the model, maps the
@@ -287,6 +307,28 @@ int session_remap(struct session *s, struct errbuf *eb);
  * Returns the number known, or -EINVAL without metadata. */
 int session_predict_landmarks(const struct session *s, double px[][2], int *known,
 			      struct errbuf *eb);
+
+/* Per-organ residuals of the current result (s->result, valid): the
+ * marked vertices' distances to their marks' rays in mm (RMS and median),
+ * with the pixel figures of s->result.res, by enum residual_group; the
+ * last row (index RESIDUAL_GROUPS) is every mark. n == 0: no mark there. */
+struct session_organ_mm {
+	uint32_t n;
+	double rms_mm, median_mm, max_mm;
+};
+int session_residuals_mm(const struct session *s,
+			 struct session_organ_mm out[RESIDUAL_GROUPS + 1], struct errbuf *eb);
+/* The residual field of the current result: per vertex, how far (texture
+ * px) the final mapping is from the fitted model's own projection, i.e.
+ * what the feature patches correct there (0 where the model explains the
+ * texture). field: result.mesh.nverts doubles. */
+int session_residual_field(const struct session *s, double *field, struct errbuf *eb);
+
+/* Adds n correspondences at once (one undo step), e.g. accepted automatic
+ * landmarks; each is checked like session_corr_add, and none is added when
+ * one is refused. ids (may be NULL) receive their ids. */
+int session_corr_add_many(struct session *s, const struct session_corr *c, uint32_t n,
+			  uint32_t *ids, struct errbuf *eb);
 
 /* Checks the correspondences: count, finite, vertex ids in range, texture
  * points inside the image, not all collinear. */

@@ -895,6 +895,33 @@ static int stage_templates(struct session *s, struct fit_ctx *c, const struct pr
 	return rc;
 }
 
+/* The user's scale of the model (session_scale), after placement and shape:
+ * about the centroid of the marked vertices (the face stays on its marks),
+ * or of the mesh's bounds without marks. */
+static void apply_user_scale(const struct session *s, const struct fit_ctx *c, struct mesh *m)
+{
+	double f[SESSION_SCALE_AXES], ctr[3] = { 0, 0, 0 };
+	int any = 0;
+
+	for (int k = 0; k < SESSION_SCALE_AXES; k++)
+		any |= (f[k] = session_scale(s, k)) != 1;
+	if (!any || !m->nverts)
+		return;
+	if (c->nf) {
+		for (uint32_t i = 0; i < c->nf; i++)
+			for (int k = 0; k < 3; k++)
+				ctr[k] += m->pos[3 * c->verts[i] + k] / (double)c->nf;
+	} else {
+		float lo[3], hi[3];
+		mesh_bounds(m, lo, hi);
+		for (int k = 0; k < 3; k++)
+			ctr[k] = 0.5 * ((double)lo[k] + hi[k]);
+	}
+	for (uint32_t i = 0; i < m->nverts; i++)
+		for (int k = 0; k < 3; k++)
+			m->pos[3 * i + k] = (float)(ctr[k] + f[k] * (m->pos[3 * i + k] - ctr[k]));
+}
+
 static int session_fit_mode(struct session *s, int full, struct errbuf *eb)
 {
 	struct fit_ctx c;
@@ -916,6 +943,8 @@ static int session_fit_mode(struct session *s, int full, struct errbuf *eb)
 		rc = fit_predicted_features(s, &c, eb);
 		if (!rc)
 			rc = mesh_copy(&c.out, &s->model);
+		if (!rc)
+			apply_user_scale(s, &(struct fit_ctx){ 0 }, &c.out);
 		if (!rc)
 			rc = fit_map(s, &c, NULL, NULL, "metric station projection only (no "
 				     "correspondences; landmarks predicted by the scan metadata)", eb);
@@ -970,6 +999,8 @@ static int session_fit_mode(struct session *s, int full, struct errbuf *eb)
 			fc->proj = c.p_fit;
 		}
 	}
+	if (!rc)
+		apply_user_scale(s, &c, &c.work);	/* the cached base stays unscaled */
 	if (!rc && (mask & (1u << SESSION_STAGE_DEFORM)))
 		rc = stage_deform(s, &c, &c.p_fit, &rep[SESSION_STAGE_DEFORM], eb);
 	if (!rc && (mask & (1u << SESSION_STAGE_TEMPLATES)))

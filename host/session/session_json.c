@@ -487,8 +487,8 @@ static int parse_state(struct jctx *c, const struct session *s, const cJSON *o,
 			    strlen(nm->valuestring) >= SESSION_NAME_MAX || !*cv->valuestring ||
 			    !*nm->valuestring)
 				return jerr(c, f, "curve and param names have 1 to 31 characters");
-			if ((rc = template_param_check(cv->valuestring, nm->valuestring, t->value,
-						       s->has_annot ? &s->annot : NULL, &e2)))
+			if ((rc = session_param_check(s, cv->valuestring, nm->valuestring, t->value,
+						      &e2)))
 				return errbuf_set(c->eb, -EINVAL, "%s: %s: %s", c->name, f, e2.msg);
 			snprintf(t->curve, sizeof(t->curve), "%s", cv->valuestring);
 			snprintf(t->name, sizeof(t->name), "%s", nm->valuestring);

@@ -176,6 +176,25 @@ int session_corr_add(struct session *s, uint32_t vertex, double x, double y, uin
 	return rc ? op_fail(s, &op, rc) : op_commit(s, &op, "add correspondence");
 }
 
+int session_corr_add_many(struct session *s, const struct session_corr *c, uint32_t n,
+			  uint32_t *ids, struct errbuf *eb)
+{
+	struct session_op op;
+	int rc = 0;
+
+	if (!n)
+		return errbuf_set(eb, -EINVAL, "no correspondence to add");
+	for (uint32_t i = 0; i < n && !rc; i++)
+		if ((rc = check_vertex(s, c[i].vertex, eb)) == 0)
+			rc = check_point(s, c[i].x, c[i].y, eb);
+	if (rc || (rc = op_begin(s, &op, eb)))
+		return rc;
+	for (uint32_t i = 0; i < n && !rc; i++)
+		rc = corr_append(s, c[i].vertex, c[i].x, c[i].y, ids ? &ids[i] : NULL, eb);
+	return rc ? op_fail(s, &op, rc) : op_commit(s, &op, n == 1 ? "add correspondence"
+						     : "add correspondences");
+}
+
 int session_corr_move(struct session *s, uint32_t id, double x, double y, struct errbuf *eb)
 {
 	struct session_op op;
@@ -451,9 +470,48 @@ static int check_name(const char *what, const char *v, struct errbuf *eb)
 	return 0;
 }
 
+static const char *const scale_names[SESSION_SCALE_AXES] = { "width", "height", "depth" };
+
+const char *session_scale_name(int axis)
+{
+	return axis >= 0 && axis < SESSION_SCALE_AXES ? scale_names[axis] : NULL;
+}
+
+double session_scale(const struct session *s, int axis)
+{
+	const char *n = session_scale_name(axis);
+
+	for (uint32_t i = 0; n && i < s->st.ntparams; i++)
+		if (!strcmp(s->st.tparams[i].curve, SESSION_SCALE_TARGET) &&
+		    !strcmp(s->st.tparams[i].name, n))
+			return s->st.tparams[i].value;
+	return 1;
+}
+
+int session_param_check(const struct session *s, const char *target, const char *name,
+			double value, struct errbuf *eb)
+{
+	int axis;
+
+	if (strcmp(target, SESSION_SCALE_TARGET))
+		return template_param_check(target, name, value, s->has_annot ? &s->annot : NULL,
+					    eb);
+	for (axis = 0; axis < SESSION_SCALE_AXES && strcmp(name, scale_names[axis]); axis++)
+		;
+	if (axis == SESSION_SCALE_AXES)
+		return errbuf_set(eb, -EINVAL, "the model's scale has no parameter '%s' (its "
+				  "parameters: width, height, depth in [%g, %g])", name,
+				  SESSION_SCALE_MIN, SESSION_SCALE_MAX);
+	if (!isfinite(value) || value < SESSION_SCALE_MIN || value > SESSION_SCALE_MAX)
+		return errbuf_set(eb, -EINVAL, "model scale %s: %.9g is outside the allowed range "
+				  "[%g, %g]", name, value, SESSION_SCALE_MIN, SESSION_SCALE_MAX);
+	return 0;
+}
+
 int session_set_tparam(struct session *s, const char *curve, const char *name,
 		       double value, struct errbuf *eb)
 {
+	int scale;
 	struct session_state *st = &s->st;
 	struct session_op op;
 	int rc = check_name("curve", curve, eb), at = -1;
@@ -462,10 +520,10 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
 		rc = check_name("parameter", name, eb);
 	if (rc)
 		return rc;
+	scale = !strcmp(curve, SESSION_SCALE_TARGET);
 	/* NaN removes an override; any other value is checked against the
 	 * templates (the model's, once loaded) and their documented ranges. */
-	if (!isnan(value) &&
-	    (rc = template_param_check(curve, name, value, s->has_annot ? &s->annot : NULL, eb)))
+	if (!isnan(value) && (rc = session_param_check(s, curve, name, value, eb)))
 		return rc;
 	for (uint32_t i = 0; i < st->ntparams; i++)
 		if (!strcmp(st->tparams[i].curve, curve) && !strcmp(st->tparams[i].name, name))
@@ -480,7 +538,7 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
 		memmove(&st->tparams[at], &st->tparams[at + 1],
 			(st->ntparams - at - 1) * sizeof(*st->tparams));
 		st->ntparams--;
-		return op_commit(s, &op, "reset template parameter");
+		return op_commit(s, &op, scale ? "reset model scale" : "reset template parameter");
 	}
 	if (at < 0) {
 		struct session_tparam *t = realloc(st->tparams, (st->ntparams + 1) * sizeof(*t));
@@ -492,7 +550,7 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
 		snprintf(t[at].name, sizeof(t[at].name), "%s", name);
 	}
 	st->tparams[at].value = value;
-	return op_commit(s, &op, "set template parameter");
+	return op_commit(s, &op, scale ? "set model scale" : "set template parameter");
 }
 
 /* Fit stages ------------------------------------------------------------- */

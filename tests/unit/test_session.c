@@ -257,6 +257,79 @@ static void test_tparams(void **state)
 	       "absurd value and a curve the model has not refused; %u left\n", s->st.ntparams);
 }
 
+/* The model's scale is kept among the overrides (target "model"), checked
+ * on its own range, undone like any override, and read back from JSON. */
+static void test_model_scale(void **state)
+{
+	struct session *s = *state;
+	struct errbuf eb = { "" };
+	const char *label = NULL;
+	char *json = NULL;
+
+	assert_true(session_scale(s, 1) == 1);
+	assert_int_equal(session_set_tparam(s, SESSION_SCALE_TARGET, "height", 1.1, &eb), 0);
+	assert_true(session_scale(s, 1) == 1.1);
+	assert_true(session_scale(s, 0) == 1 && session_scale(s, 2) == 1);
+	assert_string_equal(session_scale_name(2), "depth");
+	assert_null(session_scale_name(3));
+	assert_int_equal(session_set_tparam(s, "model", "depth", 1.3, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "model scale depth: 1.3 is outside the allowed range [0.8, 1.25]"));
+	printf("checked: %s\n", eb.msg);
+	assert_int_equal(session_set_tparam(s, "model", "size", 1.0, &eb), -EINVAL);
+	assert_non_null(strstr(eb.msg, "no parameter 'size'"));
+	printf("checked: %s\n", eb.msg);
+	assert_int_equal(session_set_tparam(s, "model", "width", NAN, &eb), -ENOENT);
+	assert_int_equal(s->st.ntparams, 1);
+	/* through the session's JSON and back */
+	assert_int_equal(session_set_tparam(s, "model", "width", 0.9, &eb), 0);
+	assert_int_equal(session_to_json(s, &json, &eb), 0);
+	{
+		struct session *t = session_new();
+		assert_non_null(t);
+		fix_load(t);
+		assert_int_equal(session_state_from_json(t, json, strlen(json), "t", &eb), 0);
+		assert_true(session_scale(t, 0) == 0.9 && session_scale(t, 1) == 1.1);
+		session_free(t);
+	}
+	free(json);
+	assert_int_equal(session_undo(s, &label), 0);
+	assert_string_equal(label, "set model scale");
+	assert_true(session_scale(s, 0) == 1 && session_scale(s, 1) == 1.1);
+	assert_int_equal(session_undo(s, &label), 0);
+	assert_true(session_scale(s, 1) == 1);
+	printf("checked: model scale set, refused out of range and by name, JSON round trip, "
+	       "undone step by step\n");
+}
+
+/* Many correspondences in one undo step; one bad one refuses them all. */
+static void test_corr_add_many(void **state)
+{
+	struct session *s = *state;
+	struct errbuf eb = { "" };
+	struct session_corr c[3] = { { 0, 5, 10, 10 }, { 0, 17, 50, 20 }, { 0, 30, 90, 60 } };
+	uint32_t ids[3];
+	const char *label = NULL;
+
+	assert_int_equal(session_corr_add_many(s, c, 3, ids, &eb), 0);
+	assert_int_equal(s->st.ncorr, 3);
+	assert_true(ids[0] && ids[1] == ids[0] + 1 && ids[2] == ids[1] + 1);
+	assert_int_equal(s->st.corr[2].vertex, 30);
+	assert_true(s->st.corr[1].x == 50 && s->st.corr[1].y == 20);
+	c[1].x = FIX_TEX_W + 5;		/* outside the texture */
+	assert_int_equal(session_corr_add_many(s, c, 3, NULL, &eb), -EINVAL);
+	printf("checked: %s\n", eb.msg);
+	c[1].x = 50;
+	c[2].vertex = FIX_N * FIX_N;	/* not a vertex */
+	assert_int_equal(session_corr_add_many(s, c, 3, NULL, &eb), -EINVAL);
+	printf("checked: %s\n", eb.msg);
+	assert_int_equal(session_corr_add_many(s, c, 0, NULL, &eb), -EINVAL);
+	assert_int_equal(s->st.ncorr, 3);
+	assert_int_equal(session_undo(s, &label), 0);
+	assert_string_equal(label, "add correspondences");
+	assert_int_equal(s->st.ncorr, 0);
+	printf("checked: 3 correspondences added as 1 undo step, a bad point or vertex refuses all\n");
+}
+
 static void test_fit_refuses(void **state)
 {
 	struct session *s = *state;
@@ -283,6 +356,8 @@ int main(void)
 		cmocka_unit_test_setup_teardown(test_pick_ray, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_check_corr, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_tparams, setup, teardown),
+		cmocka_unit_test_setup_teardown(test_model_scale, setup, teardown),
+		cmocka_unit_test_setup_teardown(test_corr_add_many, setup, teardown),
 		cmocka_unit_test_setup_teardown(test_fit_refuses, setup, teardown),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
