@@ -79,6 +79,24 @@ struct gui_slider {
 	int live;			/* a drag's step is in the session (one undo step) */
 };
 #define GUI_SLIDERS_MAX 40
+/* Automatic landmarks shown as suggestions (suggest.c). */
+#define GUI_SUGGEST_MAX 68
+struct gui_suggestion {
+	int landmark;			/* 0..67, Multi-PIE order */
+	uint32_t vertex;		/* the model's vertex of that landmark */
+	double x, y;			/* texture px (the finder's, or moved by the user) */
+};
+struct gui_suggest {
+	GtkWidget *box, *find, *accept_all, *status;
+	struct gui_suggestion pt[GUI_SUGGEST_MAX];
+	int n, sel;			/* sel: selected suggestion, -1 none */
+	int drag;			/* the suggestion being dragged, -1 */
+	double drag_x0, drag_y0;	/* its position at the press */
+	int running;
+	unsigned gen;			/* counts input changes: a job for older ones is dropped */
+	double confidence;
+};
+
 struct gui_params {
 	GtkWidget *box, *tbox, *reset;
 	struct gui_slider sl[GUI_SLIDERS_MAX];
@@ -159,6 +177,7 @@ struct gui {
 	struct gui_modelview mv;
 	struct gui_panel panel;
 	struct gui_params params;
+	struct gui_suggest suggest;
 	struct gui_station station;
 	struct gui_latency lat;
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
@@ -231,6 +250,20 @@ void params_model_changed(struct gui *g);	/* rebuilds the template sliders */
 void params_update(struct gui *g);		/* the sliders follow the state */
 GtkWidget *params_widget(struct gui *g, const char *name);	/* by test name, or NULL */
 void params_dump(struct gui *g, struct cJSON *o);	/* "params": [...] */
+
+/* suggest.c: automatic landmarks as suggestions */
+GtkWidget *suggest_panel_new(struct gui *g);
+void suggest_start(struct gui *g);		/* runs the finder in a worker thread */
+void suggest_clear(struct gui *g);		/* the inputs changed */
+void suggest_update(struct gui *g);		/* the state changed */
+int suggest_hit(const struct gui *g, double wx, double wy);	/* index under the pointer, -1 */
+void suggest_select(struct gui *g, int i);
+void suggest_move(struct gui *g, int i, double x, double y);	/* texture px */
+int suggest_accept(struct gui *g, int i);	/* one session_corr_add */
+void suggest_reject(struct gui *g, int i);
+void suggest_draw(struct gui *g, cairo_t *cr);
+GtkWidget *suggest_widget(struct gui *g, const char *name);	/* "suggest-find", "suggest-accept-all" */
+void suggest_dump(struct gui *g, struct cJSON *o);	/* "suggestions": {...} */
 
 /* station_panel.c */
 GtkWidget *station_panel_new(struct gui *g);

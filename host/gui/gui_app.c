@@ -172,6 +172,7 @@ static void gui_inputs_changed(struct gui *g, const char *what, int remap)
 	g->mv.tex_gen++;	/* the 3D view uploads the texture again */
 	modelview_reset(g, RENDER_AZ_FRONT);
 	params_model_changed(g);
+	suggest_clear(g);
 	gui_changed_remap(g, what, remap);
 	gui_title(g);
 }

@@ -146,6 +146,7 @@ static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
 	cJSON_AddNumberToObject(a, "field_marks_max_px", g->mv.field_marks_max_px);
 	gui_result_dump(g, o);
 	params_dump(g, o);
+	suggest_dump(g, o);
 	station_panel_dump(g, o);
 	return o;
 }

@@ -143,6 +143,9 @@ GtkWidget *panel_new(struct gui *g)
 	p->counts = panel_text();
 	gtk_box_append(GTK_BOX(box), p->counts);
 
+	gtk_box_append(GTK_BOX(box), panel_heading("Automatic landmarks"));
+	gtk_box_append(GTK_BOX(box), suggest_panel_new(g));
+
 	gtk_box_append(GTK_BOX(box), panel_heading("Fit"));
 	for (int k = 0; k < SESSION_STAGES; k++) {
 		const char *name = session_stage_name((enum session_stage)k);
@@ -245,6 +248,7 @@ void panel_update(struct gui *g)
 	gtk_button_set_label(GTK_BUTTON(p->redo), rd ? buf : "Redo");
 	gtk_widget_set_sensitive(p->redo, rd != NULL);
 	params_update(g);
+	suggest_update(g);
 
 	if (!r->valid || !r->nres) {
 		gtk_label_set_text(GTK_LABEL(p->residuals), r->valid ? "no feature residuals"
@@ -296,6 +300,7 @@ GtkWidget *panel_widget(struct gui *g, const char *name)
 	if (!strcmp(name, "view-profile")) return p->preset[2];
 	if (!strcmp(name, "colour-residual")) return p->colour_residual;
 	if (params_widget(g, name)) return params_widget(g, name);
+	if (suggest_widget(g, name)) return suggest_widget(g, name);
 	for (int k = 0; k < SESSION_STAGES; k++)
 		if (!strncmp(name, "stage-", 6) &&
 		    !strcmp(name + 6, session_stage_name((enum session_stage)k)))

@@ -257,6 +257,7 @@ static void texview_draw(GtkDrawingArea *area, cairo_t *cr, int w, int h, gpoint
 		cairo_set_source_rgb(cr, 1, 1, 1);
 		cairo_show_text(cr, id);
 	}
+	suggest_draw(g, cr);
 	g->tv.frames++;
 	latency_part(g, LATENCY_DRAW_TEXTURE, (double)(g_get_monotonic_time() - t_start) / 1000);
 	latency_view_drawn(g, 0);
@@ -302,7 +303,15 @@ static void on_drag_begin(GtkGestureDrag *gd, double x, double y, gpointer data)
 	g->tv.dragging = 0;
 	g->tv.drag_line = -1;
 	g->tv.live_moved = 0;
-	if (g->tv.drag_button == GDK_BUTTON_PRIMARY && texview_hit(g, x, y, &line, &index)) {
+	g->suggest.drag = g->tv.drag_button == GDK_BUTTON_PRIMARY ? suggest_hit(g, x, y) : -1;
+	if (g->suggest.drag < 0 && g->suggest.sel >= 0) {
+		g->suggest.sel = -1;	/* a press elsewhere drops the selection */
+		gtk_widget_queue_draw(g->tv.area);
+	}
+	if (g->suggest.drag >= 0) {
+		g->suggest.drag_x0 = g->suggest.pt[g->suggest.drag].x;
+		g->suggest.drag_y0 = g->suggest.pt[g->suggest.drag].y;
+	} else if (g->tv.drag_button == GDK_BUTTON_PRIMARY && texview_hit(g, x, y, &line, &index)) {
 		g->tv.drag_line = line;
 		g->tv.drag_index = index;
 		g->tv.drag_tx = g->tv.drag_px0 = g->s->st.lines[line].pts[index].x;
@@ -320,6 +329,11 @@ static void on_drag_update(GtkGestureDrag *gd, double dx, double dy, gpointer da
 	g->tv.dragging = 1;
 	if (g->tv.drag_button == GDK_BUTTON_SECONDARY)
 		return;
+	if (g->suggest.drag >= 0) {	/* editing a suggestion: not the session's yet */
+		suggest_move(g, g->suggest.drag, g->suggest.drag_x0 + dx / g->tv.zoom,
+			     g->suggest.drag_y0 + dy / g->tv.zoom);
+		return;
+	}
 	if (g->tv.drag_line >= 0) {
 		latency_edit(g, LATENCY_LIVE);
 		/* the method's feedback: the mapping follows the point while it
@@ -347,6 +361,19 @@ static void on_drag_end(GtkGestureDrag *gd, double dx, double dy, gpointer data)
 	int rc;
 
 	(void)gd;
+	if (g->suggest.drag >= 0) {
+		int i = g->suggest.drag;
+		g->suggest.drag = -1;
+		g->tv.dragging = 0;
+		if (hypot(dx, dy) >= GUI_DRAG_PX) {
+			suggest_move(g, i, g->suggest.drag_x0 + dx / g->tv.zoom,
+				     g->suggest.drag_y0 + dy / g->tv.zoom);
+			gui_test_event(g, "suggest moved %d %.3f %.3f", g->suggest.pt[i].landmark,
+				       g->suggest.pt[i].x, g->suggest.pt[i].y);
+		}
+		suggest_select(g, i);
+		return;
+	}
 	if (g->tv.dragging || hypot(dx, dy) >= GUI_DRAG_PX) {
 		if (g->tv.drag_button == GDK_BUTTON_PRIMARY && g->tv.drag_line >= 0) {
 			int line = g->tv.drag_line, index = g->tv.drag_index;
@@ -474,7 +501,15 @@ static gboolean on_key(GtkEventControllerKey *k, guint keyval, guint keycode,
 	case GDK_KEY_Up: g->tv.oy -= step; break;
 	case GDK_KEY_Down: g->tv.oy += step; break;
 	case GDK_KEY_Delete: case GDK_KEY_KP_Delete: case GDK_KEY_BackSpace:
-		texview_delete_selected(g);
+		if (g->suggest.sel >= 0)
+			suggest_reject(g, g->suggest.sel);	/* the selected suggestion */
+		else
+			texview_delete_selected(g);
+		return TRUE;
+	case GDK_KEY_Return: case GDK_KEY_KP_Enter:
+		if (g->suggest.sel < 0)
+			return FALSE;
+		suggest_accept(g, g->suggest.sel);
 		return TRUE;
 	default:
 		return FALSE;
