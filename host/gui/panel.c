@@ -190,7 +190,7 @@ GtkWidget *panel_new(struct gui *g)
 	g_signal_connect(p->colour_residual, "toggled", G_CALLBACK(on_colour_residual), g);
 	gtk_box_append(GTK_BOX(box), p->colour_residual);
 
-	gtk_box_append(GTK_BOX(box), panel_heading("Residuals (texture px; mm to the rays)"));
+	gtk_box_append(GTK_BOX(box), panel_heading("Residuals (px, mm)"));
 	p->residuals = panel_text();
 	gtk_widget_add_css_class(p->residuals, "mono");
 	gtk_box_append(GTK_BOX(box), p->residuals);
@@ -261,7 +261,7 @@ void panel_update(struct gui *g)
 		struct errbuf eb = { "" };
 		int have_mm = !session_residuals_mm(s, mm, &eb);
 
-		n += (size_t)snprintf(buf + n, sizeof(buf) - n, "%-10s %3s %6s %6s %6s %6s\n",
+		n += (size_t)snprintf(buf + n, sizeof(buf) - n, "%-9s %2s %6s %6s %6s %5s\n",
 				      "organ", "n", "px bef", "px", "px max", "mm");
 		for (uint32_t i = 0; i < r->nres && n < sizeof(buf); i++) {
 			int gi = panel_group_index(r->res[i].name);
@@ -269,7 +269,7 @@ void panel_update(struct gui *g)
 			if (have_mm && gi >= 0 && mm[gi].n)
 				snprintf(mmtxt, sizeof(mmtxt), "%.2f", mm[gi].rms_mm);
 			n += (size_t)snprintf(buf + n, sizeof(buf) - n,
-					      "%-10s %3u %6.2f %6.2f %6.2f %6s\n", r->res[i].name,
+					      "%-9s %2u %6.2f %6.2f %6.2f %5s\n", r->res[i].name,
 					      r->res[i].n, r->res[i].rms_before, r->res[i].rms_after,
 					      r->res[i].max_after, mmtxt);
 		}
