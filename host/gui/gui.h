@@ -167,6 +167,8 @@ struct gui {
 	GtkWindow *win;
 	GtkWidget *banner, *status;
 	GtkWidget *side_scroll;		/* the side panel's scrolled window */
+	GtkWidget *shortcuts;		/* the keyboard shortcuts window (Ctrl+?) */
+	GMenu *recent_menu;		/* File > Open recent (recent.c) */
 	char where_pending[80];		/* a "where" answered after the panel scrolled */
 	gulong where_handler;
 	struct session *s;
@@ -213,9 +215,27 @@ void gui_undo(struct gui *g);
 void gui_redo(struct gui *g);
 void gui_fit(struct gui *g);
 
+struct cJSON;
 /* gui_actions.c: menus, accelerators and file choosers. */
 void gui_actions_install(struct gui *g);
-GMenuModel *gui_menubar_model(void);
+GMenuModel *gui_menubar_model(GMenuModel *recent);
+
+/* shortcuts.c: the keyboard shortcuts window (Ctrl+?) */
+void shortcuts_install(struct gui *g);
+void shortcuts_dump(struct gui *g, struct cJSON *o);
+
+/* recent.c: files by kind, recent files, files dropped onto the window */
+#define GUI_RECENT_MAX 10
+enum gui_file_kind { GUI_FILE_UNKNOWN = 0, GUI_FILE_TEXTURE, GUI_FILE_MODEL, GUI_FILE_SESSION,
+		     GUI_FILE_META };
+/* By extension; a .json is a session when it says so, else scan metadata. */
+enum gui_file_kind gui_file_kind(const char *path);
+/* Opens what paths are: a session; or a model and/or a texture with its
+ * metadata. Errors in the banner. */
+int gui_open_files(struct gui *g, const char *const *paths, int n);
+void recent_add(struct gui *g, const char *path, enum gui_file_kind kind);
+void recent_install(struct gui *g);	/* the action, the menu, the drop target */
+void recent_dump(struct gui *g, struct cJSON *o);	/* "recent": [paths as in the menu] */
 
 /* texview.c */
 GtkWidget *texview_new(struct gui *g);

@@ -182,13 +182,15 @@ void gui_actions_install(struct gui *g)
 	for (size_t i = 0; i < G_N_ELEMENTS(accels); i++)
 		gtk_application_set_accels_for_action(g->app, accels[i].action, accels[i].accel);
 	{
-		GMenuModel *mb = gui_menubar_model();
+		GMenuModel *mb;
+		g->recent_menu = g_menu_new();
+		mb = gui_menubar_model(G_MENU_MODEL(g->recent_menu));
 		gtk_application_set_menubar(g->app, mb);
 		g_object_unref(mb);
 	}
 }
 
-GMenuModel *gui_menubar_model(void)
+GMenuModel *gui_menubar_model(GMenuModel *recent)
 {
 	GMenu *bar = g_menu_new(), *file = g_menu_new(), *edit = g_menu_new(), *sec;
 
@@ -197,6 +199,8 @@ GMenuModel *gui_menubar_model(void)
 	g_menu_append(sec, "Open _model…", "app.open-model");
 	g_menu_append(sec, "_Built-in head", "app.builtin-model");
 	g_menu_append(sec, "Open _session…", "app.open-session");
+	if (recent)
+		g_menu_append_submenu(sec, "Open _recent", recent);
 	g_menu_append_section(file, NULL, G_MENU_MODEL(sec));
 	g_object_unref(sec);
 	sec = g_menu_new();
@@ -210,8 +214,12 @@ GMenuModel *gui_menubar_model(void)
 	g_menu_append(edit, "_Redo", "app.redo");
 	g_menu_append(edit, "_Delete point", "app.delete");
 	g_menu_append(edit, "_Fit", "app.fit");
-	g_menu_append_submenu(bar, "_File", G_MENU_MODEL(file));
-	g_menu_append_submenu(bar, "_Edit", G_MENU_MODEL(edit));
+	sec = g_menu_new();
+	g_menu_append(sec, "_Keyboard shortcuts", "win.show-help-overlay");
+	g_menu_append_submenu(bar, "_Help", G_MENU_MODEL(sec));
+	g_menu_prepend_submenu(bar, "_Edit", G_MENU_MODEL(edit));
+	g_menu_prepend_submenu(bar, "_File", G_MENU_MODEL(file));
+	g_object_unref(sec);
 	g_object_unref(file);
 	g_object_unref(edit);
 	return G_MENU_MODEL(bar);

@@ -60,6 +60,8 @@ static const char gui_usage[] =
 	"3D VIEW\n"
 	"    click: pick the vertex under the pointer; drag: orbit; wheel: zoom.\n"
 	"KEYS\n"
+	"    Ctrl+? this list in a window; File > Open recent; files dropped onto\n"
+	"    the window open by what they are (a texture with its metadata .json).\n"
 	"    Ctrl+O texture, Ctrl+M model, Ctrl+Shift+O session, Ctrl+S save,\n"
 	"    Ctrl+Shift+S save as, Ctrl+E export the fitted model (.glb, .obj, .ply,\n"
 	"    .txt), Ctrl+Z undo, Ctrl+Shift+Z redo, Ctrl+F fit,\n"
@@ -198,6 +200,8 @@ int gui_open_model(struct gui *g, const char *model, const char *annot)
 		gui_banner(g, 1, "model %s: %s", model ? model : "(built-in)", eb.msg);
 		return rc;
 	}
+	if (model && *model)
+		recent_add(g, model, GUI_FILE_MODEL);
 	gui_inputs_changed(g, "open model", 1);
 	return 0;
 }
@@ -211,6 +215,7 @@ int gui_open_texture(struct gui *g, const char *texture, const char *meta)
 		gui_banner(g, 1, "%s", eb.msg);
 		return rc;
 	}
+	recent_add(g, texture, GUI_FILE_TEXTURE);
 	gui_inputs_changed(g, "open texture", 1);
 	return 0;
 }
@@ -235,6 +240,7 @@ int gui_open_session(struct gui *g, const char *path)
 	session_free(g->s);
 	g->s = n;
 	snprintf(g->session_path, sizeof(g->session_path), "%s", path);
+	recent_add(g, path, GUI_FILE_SESSION);
 	gui_inputs_changed(g, "open session", 0);
 	g->dirty = 0;
 	gui_title(g);
@@ -450,6 +456,8 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	g_signal_connect(win, "close-request", G_CALLBACK(gui_close_request), g);
 	gui_station_setup(g);
 	gui_actions_install(g);
+	shortcuts_install(g);
+	recent_install(g);
 	gui_test_start(g);
 
 	/* the inputs named on the command line; a bad one is shown, not fatal */

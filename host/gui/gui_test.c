@@ -147,6 +147,8 @@ static cJSON *gui_state_json(struct gui *g, struct errbuf *eb)
 	gui_result_dump(g, o);
 	params_dump(g, o);
 	suggest_dump(g, o);
+	shortcuts_dump(g, o);
+	recent_dump(g, o);
 	station_panel_dump(g, o);
 	return o;
 }
