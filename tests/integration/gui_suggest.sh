@@ -174,3 +174,24 @@ else
 fi
 send quit
 expect '^bye$' || fail "quit"
+wait "$app_pid"; app_pid=
+
+# --- no face: the finder's refusal is in the banner, the app goes on ----------
+/usr/bin/convert -size 320x240 xc:gray60 "$T/noface.png" || die "convert"
+start_app --texture "$T/noface.png" || die "scanfit-gtk did not show its window on a plain image"
+ask where suggest-find > /dev/null
+read -r _ bx by _ <<< "$LINE"
+click "$bx" "$by"
+# the banner's error line comes first, then the job's end
+expect '^error ' 60 || die "the finder's refusal on a plain image is not in the banner"
+err=$LINE
+expect '^suggest done ' || die "the finder did not end on a plain image"
+rc=${LINE#suggest done }
+dump noface
+if [ "$rc" = -3 ] && [[ $err == *"no face"* ]] && [ "$(q noface 'd["suggestions"]["points"] == [] and d["session"]["state"]["correspondences"] == [] and d["suggestions"]["running"] is False')" = True ]; then
+	pass "a plain image: the finder refuses (-ESRCH) in the banner ($err), no suggestion, the app answers"
+else
+	fail "no face: rc $rc, banner '$err', $(q noface 'd["suggestions"]')"
+fi
+send quit
+expect '^bye$' || fail "quit"
