@@ -171,6 +171,8 @@ struct gui {
 	GMenu *recent_menu;		/* File > Open recent (recent.c) */
 	char where_pending[80];		/* a "where" answered after the panel scrolled */
 	gulong where_handler;
+	char snapshot_pending[SESSION_PATH_MAX];	/* a snapshot taken after the next frame */
+	gulong snapshot_handler;
 	struct session *s;
 	char session_path[SESSION_PATH_MAX];
 	int dirty;			/* changed since opened / saved */

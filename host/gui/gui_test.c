@@ -199,8 +199,8 @@ static int gui_snapshot(struct gui *g, const char *path, struct errbuf *eb)
 	gdk_paintable_snapshot(p, GDK_SNAPSHOT(sn), w, h);
 	node = gtk_snapshot_free_to_node(sn);
 	g_object_unref(p);
-	if (!node)
-		return errbuf_set(eb, -EINVAL, "nothing to render");
+	if (!node)	/* the window waits for its layout: the caller retries after a frame */
+		return errbuf_set(eb, -EAGAIN, "nothing to render");
 	tex = gsk_renderer_render_texture(gtk_native_get_renderer(GTK_NATIVE(g->win)), node,
 					  &GRAPHENE_RECT_INIT(0, 0, (float)w, (float)h));
 	gsk_render_node_unref(node);
@@ -269,6 +269,39 @@ static void gui_where(struct gui *g, const char *name)
 	gtk_widget_queue_draw(GTK_WIDGET(g->win));
 }
 
+static void gui_snapshot_answer(struct gui *g, const char *path, int retry);
+
+static void gui_snapshot_after_paint(GdkFrameClock *fc, gpointer data)
+{
+	struct gui *g = data;
+
+	g_signal_handler_disconnect(fc, g->snapshot_handler);
+	g->snapshot_handler = 0;
+	gui_snapshot_answer(g, g->snapshot_pending, 0);
+}
+
+/* "snapshot PATH": a window in the middle of a layout renders nothing
+ * (the widgets wait for their allocation); then it is taken after the next
+ * frame instead. */
+static void gui_snapshot_answer(struct gui *g, const char *path, int retry)
+{
+	struct errbuf eb = { "" };
+	int rc = gui_snapshot(g, path, &eb);
+
+	if (rc == -EAGAIN && retry && !g->snapshot_handler) {
+		snprintf(g->snapshot_pending, sizeof(g->snapshot_pending), "%s", path);
+		g->snapshot_handler = g_signal_connect(gtk_widget_get_frame_clock(GTK_WIDGET(g->win)),
+						       "after-paint",
+						       G_CALLBACK(gui_snapshot_after_paint), g);
+		gtk_widget_queue_draw(GTK_WIDGET(g->win));
+		return;
+	}
+	if (rc)
+		gui_test_event(g, "error snapshot: %s", eb.msg);
+	else
+		gui_test_event(g, "snapshot %s", path);
+}
+
 /* One command line from the test driver; every command answers one line. */
 static void gui_test_command(struct gui *g, char *line)
 {
@@ -284,10 +317,7 @@ static void gui_test_command(struct gui *g, char *line)
 		else
 			gui_test_event(g, "state %s", arg);
 	} else if (!strcmp(line, "snapshot") && arg) {
-		if (gui_snapshot(g, arg, &eb))
-			gui_test_event(g, "error snapshot: %s", eb.msg);
-		else
-			gui_test_event(g, "snapshot %s", arg);
+		gui_snapshot_answer(g, arg, 1);
 	} else if (!strcmp(line, "window")) {
 		GdkSurface *sf = gtk_native_get_surface(GTK_NATIVE(g->win));
 		gui_test_event(g, "window %lu", GDK_IS_X11_SURFACE(sf)

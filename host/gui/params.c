@@ -3,7 +3,7 @@
  * A slider dragged with the pointer re-maps at every step the way a dragged
  * point does (each step replaces the last in the session, gui_live), and
  * its release is one undo step; a key or wheel step is one session change
- * at once.
+ * at once. Reset sliders removes every override in one step.
  */
 #include <math.h>
 #include <stdio.h>
@@ -163,22 +163,14 @@ static struct gui_slider *slider_add(struct gui *g, GtkWidget *grid, int row, co
 	return sl;
 }
 
-/* Removes every override of the sliders (one undo step per override). */
+/* Removes every override: one session call, one undo step. */
 static void on_reset(GtkButton *b, gpointer data)
 {
 	struct gui *g = data;
 	struct errbuf eb = { "" };
 
 	(void)b;
-	for (int i = 0; i < g->params.n; i++) {
-		int set;
-		struct gui_slider *sl = &g->params.sl[i];
-		slider_state(g, sl, &set);
-		if (set && gui_did(g, session_set_tparam(g->s, sl->target, sl->name, NAN, &eb), &eb,
-				   slider_label(sl), strcmp(sl->target, SESSION_SCALE_TARGET)
-				   ? "reset template parameter" : "reset model scale"))
-			return;
-	}
+	gui_did(g, session_reset_tparams(g->s, &eb), &eb, "reset sliders", "reset parameters");
 }
 
 GtkWidget *params_new(struct gui *g)

@@ -282,6 +282,9 @@ int session_param_check(const struct session *s, const char *target, const char 
  * the model's scale (target SESSION_SCALE_TARGET). One undo step. */
 int session_set_tparam(struct session *s, const char *curve, const char *name,
 		       double value, struct errbuf *eb);
+/* Removes every parameter override (the templates' and the model's scale)
+ * in one undo step; -ENOENT when none is set. */
+int session_reset_tparams(struct session *s, struct errbuf *eb);
 /* Fits the templates to the correspondences, deforms the model, maps the
  * texture and fills s->result. Needs >= SESSION_MIN_CORR correspondences
  * that are not collinear on the texture, or scan metadata (then the metric

@@ -553,6 +553,21 @@ int session_set_tparam(struct session *s, const char *curve, const char *name,
 	return op_commit(s, &op, scale ? "set model scale" : "set template parameter");
 }
 
+int session_reset_tparams(struct session *s, struct errbuf *eb)
+{
+	struct session_op op;
+	int rc;
+
+	if (!s->st.ntparams)
+		return errbuf_set(eb, -ENOENT, "no parameter is overridden");
+	if ((rc = op_begin(s, &op, eb)))
+		return rc;
+	free(s->st.tparams);
+	s->st.tparams = NULL;
+	s->st.ntparams = 0;
+	return op_commit(s, &op, "reset parameters");
+}
+
 /* Fit stages ------------------------------------------------------------- */
 
 static const char *const stage_names[SESSION_STAGES] = { "place", "shape", "deform", "templates" };

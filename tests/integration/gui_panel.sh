@@ -218,5 +218,28 @@ if [ "$on" = True ] && [ "$($PY -c "print(abs($fm - $pm) <= 0.01 and $blue >= 50
 else
 	fail "colour by residual: on $on, field at the marks $fm px vs patch max $pm px, $blue bluish pixels"
 fi
+
+# --- Reset sliders: every override in one step ------------------------------
+where_ctl scale-width || die "no scale-width slider"
+hdrag "$WX" "$WY" -30
+wait_change "set model scale" || die "the width slider's release made no session change"
+where_ctl param-mouth.l_scale
+hdrag "$WX" "$WY" 30
+wait_change "set template parameter" || die "the mouth slider's release made no session change"
+dump two
+where_ctl params-reset || die "no Reset sliders button"
+[ "$WS" = 1 ] || fail "Reset sliders is not sensitive with 2 overrides"
+click "$WX" "$WY"
+wait_change "reset parameters" || die "Reset sliders made no change"
+dump reset
+r=$(q reset '(lambda e: "%d %d %s %s" % (len(e["session"]["state"]["templates"]), d["app"]["undo_steps"] - e["app"]["undo_steps"],
+  d["session"]["state"]["templates"] == [], all(p["value"] == p["rest"] and not p["override"] for p in d["params"])))(
+  json.load(open(sys.argv[1].replace("reset", "two"))))')
+read -r nbefore dundo none atrest <<< "$r"
+if [ "$nbefore" = 2 ] && [ "$dundo" = 1 ] && [ "$none" = True ] && [ "$atrest" = True ]; then
+	pass "Reset sliders removes both overrides in 1 undo step; every slider is back at its rest value"
+else
+	fail "Reset sliders: $r"
+fi
 send quit
 expect '^bye$' || fail "quit"

@@ -292,13 +292,21 @@ static void test_model_scale(void **state)
 		session_free(t);
 	}
 	free(json);
+	assert_int_equal(session_set_tparam(s, "mouth", "l_scale", 1.05, &eb), 0);
+	assert_int_equal(session_reset_tparams(s, &eb), 0);
+	assert_int_equal(s->st.ntparams, 0);
+	assert_int_equal(session_reset_tparams(s, &eb), -ENOENT);
+	assert_int_equal(session_undo(s, &label), 0);
+	assert_string_equal(label, "reset parameters");
+	assert_int_equal(s->st.ntparams, 3);
+	assert_int_equal(session_undo(s, &label), 0);	/* the l_scale */
 	assert_int_equal(session_undo(s, &label), 0);
 	assert_string_equal(label, "set model scale");
 	assert_true(session_scale(s, 0) == 1 && session_scale(s, 1) == 1.1);
 	assert_int_equal(session_undo(s, &label), 0);
 	assert_true(session_scale(s, 1) == 1);
 	printf("checked: model scale set, refused out of range and by name, JSON round trip, "
-	       "undone step by step\n");
+	       "every override reset in one step, undone step by step\n");
 }
 
 /* Many correspondences in one undo step; one bad one refuses them all. */
