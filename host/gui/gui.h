@@ -186,6 +186,7 @@ struct gui {
 	struct gui_latency lat;
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
 	int test_io;			/* --test-stdio: commands in, events out */
+	int closing;			/* the window is being destroyed: its widgets are gone */
 	int ready_sent;
 	unsigned remaps;		/* session_remap calls that succeeded */
 	double remap_last_ms, remap_max_ms;

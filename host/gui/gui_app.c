@@ -379,6 +379,16 @@ void gui_fit(struct gui *g)
 	gui_test_event(g, "fit 0");
 }
 
+/* Events of worker jobs still arriving (a station list, the landmark
+ * finder) must not touch the destroyed widgets. */
+static void gui_destroyed(GtkWidget *w, gpointer data)
+{
+	struct gui *g = data;
+
+	(void)w;
+	g->closing = 1;
+}
+
 /* The stations to ask and where their scans go (options, environment). */
 static void gui_station_setup(struct gui *g)
 {
@@ -454,6 +464,7 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	gtk_window_set_child(g->win, root);
 
 	g_signal_connect(win, "close-request", G_CALLBACK(gui_close_request), g);
+	g_signal_connect(win, "destroy", G_CALLBACK(gui_destroyed), g);
 	gui_station_setup(g);
 	gui_actions_install(g);
 	shortcuts_install(g);

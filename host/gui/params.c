@@ -64,7 +64,9 @@ static void on_slider_changed(GtkRange *r, gpointer data)
 	char what[96];
 	int rc;
 
-	if (g->params.updating)
+	/* a range being disposed (the window closing, the sliders rebuilt)
+	 * lets go of its adjustment: not the user's doing */
+	if (g->params.updating || gtk_widget_in_destruction(GTK_WIDGET(r)))
 		return;
 	if (g->params.pressed == (int)(sl - g->params.sl)) {
 		latency_edit(g, LATENCY_LIVE);
@@ -213,6 +215,8 @@ void params_model_changed(struct gui *g)
 
 	if (!p->tbox)
 		return;
+	for (int i = p->nscale; i < p->n; i++)
+		g_signal_handlers_disconnect_by_data(p->sl[i].scale, &p->sl[i]);
 	while ((child = gtk_widget_get_first_child(p->tbox)))
 		gtk_box_remove(GTK_BOX(p->tbox), child);
 	p->n = p->nscale;

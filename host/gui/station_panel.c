@@ -36,6 +36,8 @@ static void station_on_event(const struct station_event *ev, void *ctx)
 	struct gui_station *st = &g->station;
 	char buf[700];
 
+	if (g->closing)
+		return;	/* the window and its panel are gone; the job is being cancelled */
 	switch (ev->kind) {
 	case STATION_EV_FOUND:
 		if (st->n < GUI_STATIONS_MAX) {

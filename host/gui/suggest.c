@@ -90,6 +90,8 @@ static void suggest_done(GObject *src, GAsyncResult *res, gpointer data)
 
 	(void)src;
 	sg->running = 0;
+	if (g->closing)
+		return;	/* the window is gone */
 	if (j->gen != sg->gen) {	/* the texture or model changed meanwhile */
 		suggest_status(g, "the landmarks found belong to a texture no longer open");
 		gui_test_event(g, "suggest stale");

@@ -121,4 +121,4 @@ if [[ $err == *gone.png* ]] && [ "$(q after 'd["session"]["texture"] == sys.argv
 else
 	fail "deleted recent file: '$err', texture $(q after 'd["session"]["texture"]')"
 fi
-quit_app
+gui_quit_checks gui_files

@@ -241,5 +241,4 @@ if [ "$nbefore" = 2 ] && [ "$dundo" = 1 ] && [ "$none" = True ] && [ "$atrest" =
 else
 	fail "Reset sliders: $r"
 fi
-send quit
-expect '^bye$' || fail "quit"
+gui_quit_checks gui_panel

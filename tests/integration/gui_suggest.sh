@@ -172,9 +172,7 @@ if [ "$(q undone 'len(d["session"]["state"]["correspondences"])')" = 1 ]; then
 else
 	fail "undo of accept all: $(q undone 'len(d["session"]["state"]["correspondences"])') correspondences"
 fi
-send quit
-expect '^bye$' || fail "quit"
-wait "$app_pid"; app_pid=
+gui_quit_checks "gui_suggest (photo)"
 
 # --- no face: the finder's refusal is in the banner, the app goes on ----------
 /usr/bin/convert -size 320x240 xc:gray60 "$T/noface.png" || die "convert"
@@ -193,5 +191,4 @@ if [ "$rc" = -3 ] && [[ $err == *"no face"* ]] && [ "$(q noface 'd["suggestions"
 else
 	fail "no face: rc $rc, banner '$err', $(q noface 'd["suggestions"]')"
 fi
-send quit
-expect '^bye$' || fail "quit"
+gui_quit_checks gui_suggest

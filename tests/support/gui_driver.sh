@@ -48,3 +48,19 @@ click() { move "$1" "$2"; xdotool click "${3:-1}"; }
 dump() { ask state "$T/$1.json" > /dev/null && [ "${LINE%% *}" = state ]; }
 # q NAME EXPR [ARGS...]: a Python expression on the dump d (ARGS in sys.argv[2:])
 q() { local f=$1 e=$2; shift 2; $PY -c "import json,sys; d=json.load(open(sys.argv[1])); print($e)" "$T/$f.json" "$@"; }
+# gui_quit_checks NAME: quits the app, then passes when it exited 0 and its
+# stderr has no sanitizer report (SAN=1) nor GTK/GLib critical
+gui_quit_checks() {
+	local rc
+	send quit
+	expect '^bye$' || { echo "FAIL: $1: the app did not answer quit"; return; }
+	wait "$app_pid"; rc=$?
+	app_pid=
+	if [ "$rc" != 0 ]; then
+		echo "FAIL: $1: the app exited with status $rc: $(tail -3 "$T/app.err")"
+	elif grep -q "ERROR: AddressSanitizer\|ERROR: LeakSanitizer\|runtime error:\|Gtk-CRITICAL\|GLib-CRITICAL" "$T/app.err"; then
+		echo "FAIL: $1: the app's stderr has sanitizer or GTK critical reports: $(grep -m3 "ERROR\|runtime error\|CRITICAL" "$T/app.err")"
+	else
+		echo "PASS: $1: the app exits with status 0, no sanitizer report nor GTK/GLib critical on its stderr"
+	fi
+}
