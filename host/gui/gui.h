@@ -60,6 +60,49 @@ struct gui_modelview {
 	int dragging;
 	unsigned frames;
 	char gl_renderer[128];
+	int residual_colours;		/* vertices coloured by the residual field */
+	int ramp_on_gpu;		/* the colour ramp is the uploaded texture */
+	struct image ramp;		/* residual 0 .. GUI_RESIDUAL_FULL_PX */
+	double field_max_px, field_marks_max_px;	/* of the last coloured upload */
+};
+#define GUI_RESIDUAL_FULL_PX 10.0	/* residual drawn in the ramp's last colour */
+
+/* A slider bound to one parameter override (session_set_tparam): the
+ * model's scale or a template parameter. */
+struct gui;
+struct gui_slider {
+	struct gui *g;
+	GtkWidget *scale;
+	char target[SESSION_NAME_MAX], name[SESSION_NAME_MAX];
+	char test_name[2 * SESSION_NAME_MAX + 8];	/* "scale-height", "param-mouth.l_scale" */
+	double rest, lo, hi;		/* shown when not overridden; the range */
+	int live;			/* a drag's step is in the session (one undo step) */
+};
+#define GUI_SLIDERS_MAX 40
+/* Automatic landmarks shown as suggestions (suggest.c). */
+#define GUI_SUGGEST_MAX 68
+struct gui_suggestion {
+	int landmark;			/* 0..67, Multi-PIE order */
+	uint32_t vertex;		/* the model's vertex of that landmark */
+	double x, y;			/* texture px (the finder's, or moved by the user) */
+};
+struct gui_suggest {
+	GtkWidget *box, *find, *accept_all, *status;
+	struct gui_suggestion pt[GUI_SUGGEST_MAX];
+	int n, sel;			/* sel: selected suggestion, -1 none */
+	int drag;			/* the suggestion being dragged, -1 */
+	double drag_x0, drag_y0;	/* its position at the press */
+	int running;
+	unsigned gen;			/* counts input changes: a job for older ones is dropped */
+	double confidence;
+};
+
+struct gui_params {
+	GtkWidget *box, *tbox, *reset;
+	struct gui_slider sl[GUI_SLIDERS_MAX];
+	int n, nscale;
+	int pressed;			/* the slider a pointer button holds, -1 */
+	int updating;
 };
 
 struct gui_panel {
@@ -68,7 +111,7 @@ struct gui_panel {
 	GtkWidget *stage[SESSION_STAGES];
 	GtkWidget *fit, *undo, *redo;
 	GtkWidget *preset[3];		/* 3D view: front, three-quarter, profile */
-	GtkWidget *counts, *residuals, *method;
+	GtkWidget *counts, *residuals, *method, *colour_residual;
 	int updating;			/* set while the panel follows the state */
 };
 
@@ -123,6 +166,13 @@ struct gui {
 	GtkApplication *app;
 	GtkWindow *win;
 	GtkWidget *banner, *status;
+	GtkWidget *side_scroll;		/* the side panel's scrolled window */
+	GtkWidget *shortcuts;		/* the keyboard shortcuts window (Ctrl+?) */
+	GMenu *recent_menu;		/* File > Open recent (recent.c) */
+	char where_pending[80];		/* a "where" answered after the panel scrolled */
+	gulong where_handler;
+	char snapshot_pending[SESSION_PATH_MAX];	/* a snapshot taken after the next frame */
+	gulong snapshot_handler;
 	struct session *s;
 	char session_path[SESSION_PATH_MAX];
 	int dirty;			/* changed since opened / saved */
@@ -130,10 +180,13 @@ struct gui {
 	struct gui_texview tv;
 	struct gui_modelview mv;
 	struct gui_panel panel;
+	struct gui_params params;
+	struct gui_suggest suggest;
 	struct gui_station station;
 	struct gui_latency lat;
 	const char *state_path;		/* $SCANFIT_GTK_STATE: Ctrl+Alt+D writes here */
 	int test_io;			/* --test-stdio: commands in, events out */
+	int closing;			/* the window is being destroyed: its widgets are gone */
 	int ready_sent;
 	unsigned remaps;		/* session_remap calls that succeeded */
 	double remap_last_ms, remap_max_ms;
@@ -165,9 +218,27 @@ void gui_undo(struct gui *g);
 void gui_redo(struct gui *g);
 void gui_fit(struct gui *g);
 
+struct cJSON;
 /* gui_actions.c: menus, accelerators and file choosers. */
 void gui_actions_install(struct gui *g);
-GMenuModel *gui_menubar_model(void);
+GMenuModel *gui_menubar_model(GMenuModel *recent);
+
+/* shortcuts.c: the keyboard shortcuts window (Ctrl+?) */
+void shortcuts_install(struct gui *g);
+void shortcuts_dump(struct gui *g, struct cJSON *o);
+
+/* recent.c: files by kind, recent files, files dropped onto the window */
+#define GUI_RECENT_MAX 10
+enum gui_file_kind { GUI_FILE_UNKNOWN = 0, GUI_FILE_TEXTURE, GUI_FILE_MODEL, GUI_FILE_SESSION,
+		     GUI_FILE_META };
+/* By extension; a .json is a session when it says so, else scan metadata. */
+enum gui_file_kind gui_file_kind(const char *path);
+/* Opens what paths are: a session; or a model and/or a texture with its
+ * metadata. Errors in the banner. */
+int gui_open_files(struct gui *g, const char *const *paths, int n);
+void recent_add(struct gui *g, const char *path, enum gui_file_kind kind);
+void recent_install(struct gui *g);	/* the action, the menu, the drop target */
+void recent_dump(struct gui *g, struct cJSON *o);	/* "recent": [paths as in the menu] */
 
 /* texview.c */
 GtkWidget *texview_new(struct gui *g);
@@ -194,6 +265,28 @@ void panel_update(struct gui *g);
  * "assoc-pairwise", "assoc-sides", "stage-NAME", "view-front",
  * "view-three-quarter", "view-profile"), or NULL. */
 GtkWidget *panel_widget(struct gui *g, const char *name);
+
+struct cJSON;
+/* params.c: model scale and template parameter sliders */
+GtkWidget *params_new(struct gui *g);
+void params_model_changed(struct gui *g);	/* rebuilds the template sliders */
+void params_update(struct gui *g);		/* the sliders follow the state */
+GtkWidget *params_widget(struct gui *g, const char *name);	/* by test name, or NULL */
+void params_dump(struct gui *g, struct cJSON *o);	/* "params": [...] */
+
+/* suggest.c: automatic landmarks as suggestions */
+GtkWidget *suggest_panel_new(struct gui *g);
+void suggest_start(struct gui *g);		/* runs the finder in a worker thread */
+void suggest_clear(struct gui *g);		/* the inputs changed */
+void suggest_update(struct gui *g);		/* the state changed */
+int suggest_hit(const struct gui *g, double wx, double wy);	/* index under the pointer, -1 */
+void suggest_select(struct gui *g, int i);
+void suggest_move(struct gui *g, int i, double x, double y);	/* texture px */
+int suggest_accept(struct gui *g, int i);	/* one session_corr_add */
+void suggest_reject(struct gui *g, int i);
+void suggest_draw(struct gui *g, cairo_t *cr);
+GtkWidget *suggest_widget(struct gui *g, const char *name);	/* "suggest-find", "suggest-accept-all" */
+void suggest_dump(struct gui *g, struct cJSON *o);	/* "suggestions": {...} */
 
 /* station_panel.c */
 GtkWidget *station_panel_new(struct gui *g);

@@ -40,6 +40,18 @@ static const char gui_usage[] =
 	"    correspondence follows); drag elsewhere or middle drag: pan; wheel or\n"
 	"    + and -: zoom about the pointer; 1: 100 %; 0: fit; Delete: remove the\n"
 	"    selected point.\n"
+	"AUTOMATIC LANDMARKS\n"
+	"    Suggest landmarks finds the face's 68 landmarks (MediaPipe) without\n"
+	"    blocking the window and shows them as green diamonds: click one, then\n"
+	"    Return accepts it as a correspondence and Delete rejects it; drag one\n"
+	"    to move it; Accept all makes the rest correspondences (one undo step).\n"
+	"SIDE PANEL\n"
+	"    the model's scale (width, height, depth) and every template parameter\n"
+	"    as sliders (parameter overrides; the mapping follows while dragging,\n"
+	"    each release is one undo step; Reset sliders removes them); the\n"
+	"    residuals per organ in texture px and in mm (the marks' distance to\n"
+	"    their rays); Colour the model by residual (blue 0 to red 10 px: what\n"
+	"    the feature patches still correct there).\n"
 	"FROM A STATION\n"
 	"    the stations found and their state; Scan starts a scan (a station that\n"
 	"    needs the operator's confirmation waits for its scan button, and the\n"
@@ -49,6 +61,8 @@ static const char gui_usage[] =
 	"3D VIEW\n"
 	"    click: pick the vertex under the pointer; drag: orbit; wheel: zoom.\n"
 	"KEYS\n"
+	"    Ctrl+? this list in a window; File > Open recent; files dropped onto\n"
+	"    the window open by what they are (a texture with its metadata .json).\n"
 	"    Ctrl+O texture, Ctrl+M model, Ctrl+Shift+O session, Ctrl+S save,\n"
 	"    Ctrl+Shift+S save as, Ctrl+E export the fitted model (.glb, .obj, .ply,\n"
 	"    .txt), Ctrl+Z undo, Ctrl+Shift+Z redo, Ctrl+F fit,\n"
@@ -172,6 +186,8 @@ static void gui_inputs_changed(struct gui *g, const char *what, int remap)
 	texview_texture_changed(g);
 	g->mv.tex_gen++;	/* the 3D view uploads the texture again */
 	modelview_reset(g, RENDER_AZ_FRONT);
+	params_model_changed(g);
+	suggest_clear(g);
 	gui_changed_remap(g, what, remap);
 	gui_title(g);
 }
@@ -185,6 +201,8 @@ int gui_open_model(struct gui *g, const char *model, const char *annot)
 		gui_banner(g, 1, "model %s: %s", model ? model : "(built-in)", eb.msg);
 		return rc;
 	}
+	if (model && *model)
+		recent_add(g, model, GUI_FILE_MODEL);
 	gui_inputs_changed(g, "open model", 1);
 	return 0;
 }
@@ -198,6 +216,7 @@ int gui_open_texture(struct gui *g, const char *texture, const char *meta)
 		gui_banner(g, 1, "%s", eb.msg);
 		return rc;
 	}
+	recent_add(g, texture, GUI_FILE_TEXTURE);
 	gui_inputs_changed(g, "open texture", 1);
 	return 0;
 }
@@ -222,6 +241,7 @@ int gui_open_session(struct gui *g, const char *path)
 	session_free(g->s);
 	g->s = n;
 	snprintf(g->session_path, sizeof(g->session_path), "%s", path);
+	recent_add(g, path, GUI_FILE_SESSION);
 	gui_inputs_changed(g, "open session", 0);
 	g->dirty = 0;
 	gui_title(g);
@@ -360,6 +380,16 @@ void gui_fit(struct gui *g)
 	gui_test_event(g, "fit 0");
 }
 
+/* Events of worker jobs still arriving (a station list, the landmark
+ * finder) must not touch the destroyed widgets. */
+static void gui_destroyed(GtkWidget *w, gpointer data)
+{
+	struct gui *g = data;
+
+	(void)w;
+	g->closing = 1;
+}
+
 /* The stations to ask and where their scans go (options, environment). */
 static void gui_station_setup(struct gui *g)
 {
@@ -417,7 +447,7 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	gtk_paned_set_position(GTK_PANED(views), 520);
 	gtk_paned_set_start_child(GTK_PANED(paned), views);
 	side = panel_new(g);
-	scroll = gtk_scrolled_window_new();
+	scroll = g->side_scroll = gtk_scrolled_window_new();
 	gtk_scrolled_window_set_child(GTK_SCROLLED_WINDOW(scroll), side);
 	gtk_scrolled_window_set_policy(GTK_SCROLLED_WINDOW(scroll), GTK_POLICY_NEVER,
 				       GTK_POLICY_AUTOMATIC);
@@ -435,8 +465,11 @@ static void gui_activate(GtkApplication *app, gpointer data)
 	gtk_window_set_child(g->win, root);
 
 	g_signal_connect(win, "close-request", G_CALLBACK(gui_close_request), g);
+	g_signal_connect(win, "destroy", G_CALLBACK(gui_destroyed), g);
 	gui_station_setup(g);
 	gui_actions_install(g);
+	shortcuts_install(g);
+	recent_install(g);
 	gui_test_start(g);
 
 	/* the inputs named on the command line; a bad one is shown, not fatal */
@@ -542,6 +575,7 @@ int main(int argc, char **argv)
 	if (g.tv.surface)
 		cairo_surface_destroy(g.tv.surface);
 	session_free(g.s);
+	image_free(&g.mv.ramp);
 	latency_free(&g);
 	return rc;
 }
