@@ -57,9 +57,22 @@ struct link *link_open(struct transport *t, const struct link_config *cfg, struc
 	l->wake_fd = l->ev_fd = -1;
 	l->cfg = *cfg;
 	l->cfg.static_key = NULL;	/* the caller's buffer: copied as hex below */
-	if (cfg->static_key)
+	l->cfg.trust = NULL;		/* copied below */
+	if (cfg->trust && !(l->trust = malloc(sizeof(*l->trust)))) {
+		transport_close(t);
+		free(l);
+		errbuf_set(eb, -ENOMEM, "out of memory");
+		errno = ENOMEM;
+		return NULL;
+	}
+	if (cfg->trust)
+		*l->trust = *cfg->trust;
+	if (cfg->static_key || cfg->trust) {
+		/* static_key wins: a test's man in the middle names a key it lacks */
+		const uint8_t *k = cfg->static_key ? cfg->static_key : cfg->trust->self.pub;
 		for (int i = 0; i < 32; i++)
-			sprintf(l->static_key_hex + 2 * i, "%02x", cfg->static_key[i]);
+			sprintf(l->static_key_hex + 2 * i, "%02x", k[i]);
+	}
 	if (!l->cfg.dead_ms)
 		l->cfg.dead_ms = 3000;
 	if (!l->cfg.reopen_max_ms)
@@ -133,6 +146,11 @@ void link_close(struct link *l)
 	for (unsigned i = 0; i < l->rxq_n; i++)
 		msg_free(l->rxq[(l->rxq_head + i) % LINK_RXQ_MAX]);
 	free(l->asm_buf);
+	link_secure_reset(l);
+	if (l->trust) {
+		link_trust_wipe(l->trust);
+		free(l->trust);
+	}
 	link_out_free(l);
 	frame_decoder_free(l->dec);
 	if (l->wake_fd >= 0)
@@ -151,9 +169,10 @@ int link_wait_connected(struct link *l, int timeout_ms, struct errbuf *eb)
 
 	deadline_after(&dl, timeout_ms);
 	pthread_mutex_lock(&l->mu);
-	while (l->state != LINK_UP && l->state != LINK_REFUSED && !l->stop && rc == 0)
+	while ((l->state != LINK_UP || !link_secure_settled(l)) && l->state != LINK_REFUSED &&
+	       !l->stop && rc == 0)
 		rc = cv_wait(l, &dl, timeout_ms);
-	if (l->state == LINK_UP)
+	if (l->state == LINK_UP && link_secure_settled(l))
 		rc = 0;
 	else if (l->state == LINK_REFUSED)
 		rc = errbuf_set(eb, -EPROTO, "%s", l->lasterr.msg);
@@ -255,7 +274,8 @@ void link_txq_push_locked(struct link *l, uint8_t *buf, size_t len)
 {
 	struct link_txmsg *m = malloc(sizeof(*m));
 
-	if (!m) {
+	if (!m || link_secure_seal(l, &buf, &len) < 0) {
+		free(m);
 		free(buf);
 		return;
 	}
@@ -293,6 +313,13 @@ static int send_locked(struct link *l, uint8_t *buf, size_t len, uint64_t gen)
 	if (l->state != LINK_UP || (gen && gen != l->gen)) {
 		free(buf);
 		return gen && gen != l->gen ? -ECONNRESET : -ENOTCONN;
+	}
+	{
+		int rc = link_secure_may_send(l, buf, len);
+		if (rc < 0) {
+			free(buf);
+			return rc;
+		}
 	}
 	gen = l->gen;
 	while (l->txq_bytes > LINK_TXQ_MAX && !l->stop && l->state == LINK_UP && l->gen == gen)

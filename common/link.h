@@ -80,6 +80,10 @@ struct link_config {
 	const uint8_t *static_key;	/* HELLO static_key: our 32-byte X25519 public
 					 * key (common/identity.h), NULL for none */
 	uint32_t caps;			/* LINK_CAP_* offered */
+	/* Our key and the peers we trust (common/link_trust.h; copied): every
+	 * session with a listed peer is Noise KK encrypted, other peers are
+	 * unpaired. NULL: a plaintext link (static_key as given). */
+	const struct link_trust *trust;
 	uint32_t max_payload;		/* 0: FRAME_MAX_PAYLOAD */
 	int dead_ms;			/* silence that ends a session; 0: 3000 */
 	int reopen_max_ms;		/* back-off ceiling for reopen; 0: 1000 */
@@ -131,9 +135,13 @@ struct link_peer {
 	char product[32], firmware[64], board_id[64];
 	bool has_static_key;		/* the peer's HELLO named its static key: */
 	uint8_t static_key[32];		/* unauthenticated until a Noise handshake */
+	bool paired;			/* the session ran Noise KK with that key: its
+					 * messages are encrypted and authenticated */
 };
 
 struct link;
+struct link_trust;
+struct keylist;
 
 /* Starts a link on t (ownership of t passes to the link, also on failure).
  * Returns NULL + errno. Does not wait for the handshake. */
@@ -197,6 +205,10 @@ int link_event_fd(struct link *l);
 int link_reply_ok(struct link *l, uint32_t req_id);
 int link_reply_error(struct link *l, uint32_t req_id, enum msg_err code, const char *fmt, ...)
 	__attribute__((format(printf, 4, 5)));
+
+/* Replaces the trusted peers of a link opened with a trust (a station that
+ * paired a host: its next sessions know it); 0 or -EINVAL. */
+int link_set_trusted(struct link *l, const struct keylist *peers);
 
 /* Bound on queued outgoing bytes before link_send blocks. */
 #define LINK_TXQ_MAX   (16u * 1024 * 1024)

@@ -161,6 +161,7 @@ void *link_io_main(void *arg)
 		link_watch_line(l);
 		if (l->state == LINK_UP)
 			link_advance(l);
+		link_secure_check(l);
 		if (rc < 0 && !l->stop) {
 			char why[96];
 			snprintf(why, sizeof(why), "transport: %s", transport_strerror(rc));

@@ -10,6 +10,8 @@
 #include "common/frame.h"
 #include "common/link.h"
 #include "common/log.h"
+#include "common/link_trust.h"
+#include "common/noise_channel.h"
 
 struct link_txslot {
 	uint8_t *frame;		/* encoded frame, `cap` bytes allocated */
@@ -130,6 +132,21 @@ struct link {
 	size_t rxq_bytes;		/* encoded bytes of the queued messages */
 
 	struct link_stats st;
+
+	/* issue 11 (link_secure.c): the session's Noise state */
+	struct link_trust *trust;	/* NULL: plaintext link */
+	int sec;			/* enum link_sec */
+	struct noise_handshake *hs;
+	struct noise_channel ch;
+	char sec_fail[160];		/* a record failed: end the session (deferred) */
+};
+
+/* Where a session of a link with a trust stands. */
+enum link_sec {
+	LINK_SEC_NONE = 0,	/* no session (or no trust) */
+	LINK_SEC_KK,		/* Noise KK running: nothing else goes either way */
+	LINK_SEC_READY,		/* every message is a noise_channel record */
+	LINK_SEC_UNPAIRED,	/* peer not trusted: station refuses everything */
 };
 
 /* Bound on the bytes of queued incoming requests/events: beyond it frames
@@ -183,6 +200,22 @@ void link_session_end(struct link *l, bool to_down, const char *why, enum log_le
 uint32_t link_new_session_id(void);
 void link_on_handshake(struct link *l, const struct frame_hdr *h, const uint8_t *p);
 const char *link_role_name(unsigned role);
+void link_send_refuse(struct link *l, const char *text);
+/* link_secure.c (lock held) */
+void link_secure_reset(struct link *l);
+/* After session_up: decides paired / unpaired / refused, starts KK. */
+void link_secure_start(struct link *l);
+/* The session is usable by the application (KK done, or no KK to run). */
+bool link_secure_settled(const struct link *l);
+/* May the application send this encoded message now? 0, -ENOTCONN, -E2BIG. */
+int link_secure_may_send(const struct link *l, const uint8_t *buf, size_t len);
+/* Seals an outgoing message when the session is encrypted (replaces *buf). */
+int link_secure_seal(struct link *l, uint8_t **buf, size_t *len);
+/* An incoming message: 1 route it (*buf may be replaced by the opened
+ * record), 0 consumed (handshake, refusal, failure; buf freed). */
+int link_secure_input(struct link *l, uint8_t **buf, size_t *len);
+/* Ends a session whose record failed (outside the delivery loop). */
+void link_secure_check(struct link *l);
 /* link_tx.c */
 void link_rtt_sample(struct link *l, int64_t r);
 void link_on_ack(struct link *l, uint16_t ack, const uint8_t *bits, unsigned nbits, uint64_t newest,

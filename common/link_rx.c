@@ -22,6 +22,10 @@ static void route_msg(struct link *l, uint8_t *buf, size_t len)
 		free(buf);
 		return;
 	}
+	if (link_secure_input(l, &buf, &len) == 0) {	/* issue 11: link_secure.c */
+		free(m);
+		return;
+	}
 	rc = msg_decode(buf, len, m, &eb);
 	if (rc < 0) {
 		l->st.bad_msgs++;

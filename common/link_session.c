@@ -63,7 +63,7 @@ void link_send_hello(struct link *l, uint8_t type)
 		link_send_ctl(l, type, 0, buf, (size_t)n);
 }
 
-static void send_refuse(struct link *l, const char *text)
+void link_send_refuse(struct link *l, const char *text)
 {
 	struct msg m = MSG_INIT(ERROR);
 	uint8_t buf[512];
@@ -153,6 +153,7 @@ void link_reset_window(struct link *l)
 	}
 	l->txq_tail = NULL;
 	l->txq_bytes = 0;
+	link_secure_reset(l);
 }
 
 uint32_t link_initial_payload(const struct link *l, uint32_t max)
@@ -264,7 +265,7 @@ void link_on_handshake(struct link *l, const struct frame_hdr *h, const uint8_t 
 		l->session = sid;
 		if (check_hello(l, &m.u.hello) < 0) {
 			log_error("link %s: %s", transport_name(l->t), l->lasterr.msg);
-			send_refuse(l, l->lasterr.msg);
+			link_send_refuse(l, l->lasterr.msg);
 			l->state = LINK_CONNECTING;
 			pthread_cond_broadcast(&l->cv);
 			return;
@@ -273,6 +274,7 @@ void link_on_handshake(struct link *l, const struct frame_hdr *h, const uint8_t 
 		set_peer(l, &m.u.hello);
 		link_send_hello(l, FRAME_SYNACK);
 		session_up(l);
+		link_secure_start(l);
 		return;
 	}
 	if (h->type == FRAME_SYNACK && l->cfg.role == LINK_ROLE_HOST) {
@@ -280,7 +282,7 @@ void link_on_handshake(struct link *l, const struct frame_hdr *h, const uint8_t 
 			return;
 		if (check_hello(l, &m.u.hello) < 0) {
 			log_error("link %s: %s", transport_name(l->t), l->lasterr.msg);
-			send_refuse(l, l->lasterr.msg);
+			link_send_refuse(l, l->lasterr.msg);
 			l->state = LINK_REFUSED;
 			pthread_cond_broadcast(&l->cv);
 			return;
@@ -288,5 +290,6 @@ void link_on_handshake(struct link *l, const struct frame_hdr *h, const uint8_t 
 		link_reset_window(l);
 		set_peer(l, &m.u.hello);
 		session_up(l);
+		link_secure_start(l);
 	}
 }
