@@ -21,6 +21,7 @@
 #include "common/version.h"
 #include "firmware/logring.h"
 #include "firmware/station_identity.h"
+#include "common/link_trust.h"
 #include "firmware/transport_ffs.h"
 
 #define TICK_BUSY_MS 10
@@ -305,20 +306,33 @@ static void link_input(struct station *st)
 static int stationd_open_link(struct station *st, struct errbuf *eb)
 {
 	struct link_config lc = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	struct link_trust tr;
 	struct transport *t;
 	const char *dev = st->cfg.link.device;
+	char path[CONFIG_PATH_MAX + 64];
+	int rc;
+
+	/* issue 11: only hosts on the allow-list get a session (Noise KK) */
+	memset(&tr, 0, sizeof(tr));
+	if ((rc = station_allowlist_load(&st->cfg, &tr.peers, path, sizeof(path), eb)) < 0)
+		return rc;
+	tr.self = st->identity;
+	log_info("pairing: %zu paired host%s (%s)", tr.peers.n, tr.peers.n == 1 ? "" : "s", path);
 
 	if (strncmp(dev, "ffs:", 4) == 0)	/* USB gadget: FunctionFS mount point */
 		t = transport_ffs_open(dev[4] ? dev + 4 : NULL, eb);
 	else
 		t = transport_tty_open(dev, (uint32_t)st->cfg.link.baud, eb);
-	if (!t)
+	if (!t) {
+		link_trust_wipe(&tr);
 		return -errno;
+	}
 	lc.board_id = st->cfg.board.id;
 	lc.firmware = FIRMWARE_VERSION;
 	lc.caps = LINK_CAP_ZSTD;
-	lc.static_key = st->identity.pub;
+	lc.trust = &tr;
 	st->link = link_open(t, &lc, eb);
+	link_trust_wipe(&tr);
 	if (!st->link)
 		return -errno;
 	return 0;

@@ -26,6 +26,7 @@
 #include "board/emu/emu_relay.h"
 #include "board/emu/emu_scene.h"
 #include "board/emu/emu_station.h"
+#include "board/emu/emu_pairing.h"
 #include "board/emu/emu_station_conf.h"
 #include "common/atomic_file.h"
 
@@ -516,6 +517,8 @@ int emu_station_run(const struct emu_station_config *c, struct errbuf *eb)
 	if (c->storage)
 		snprintf(store, sizeof(store), "%s", c->storage);
 	else if ((rc = mkdir_temp(store, sizeof(store), "store", eb)) < 0)
+		goto out;
+	if (c->pair_host && (rc = emu_pair_provision(store, c->pair_host, EMU_BOARD_ID, eb)) < 0)
 		goto out;
 	if ((rc = subject_create(s, eb)) < 0 || (rc = devices_create(s, eb)) < 0)
 		goto out;

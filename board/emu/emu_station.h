@@ -20,6 +20,8 @@ struct emu_when {
 	bool after_scan;		/* relative to the first scan motion */
 };
 
+#define EMU_BOARD_ID "emu-station"	/* board.id of the emulated station */
+
 struct emu_station_config {
 	/* programs and files */
 	const char *daemon;		/* scanstationd path */
@@ -65,6 +67,7 @@ struct emu_station_config {
 	double button_every;		/* > 0: press every this many seconds */
 	uint32_t seed;
 	bool allow_remote;
+	const char *pair_host;		/* XDG_CONFIG_HOME of a host user to pair before start */
 };
 
 void emu_station_config_defaults(struct emu_station_config *c);

@@ -56,7 +56,7 @@ int emu_station_conf_write(const struct emu_station_config *c, const char *path,
 	int rc;
 
 	conf_put(&cf, "board", "pinmap", "%s", c->pinmap);
-	conf_put(&cf, "board", "id", "emu-station");
+	conf_put(&cf, "board", "id", EMU_BOARD_ID);
 	conf_put(&cf, "motor", "full_steps_per_rev", "%d", c->full_steps);
 	conf_put(&cf, "motor", "microsteps", "%d", c->microsteps);
 	conf_put(&cf, "motor", "gear_ratio", "%g", c->gear_ratio);

@@ -34,6 +34,9 @@ static void usage(FILE *f)
 		"                         above this program, else /usr/share/scanstation/boards/)\n"
 		"  --storage DIR          scan store (default: a new temp dir)\n"
 		"  --workdir DIR          where the daemon config is written (default: a temp dir)\n"
+		"  --pair-host XDG_DIR    before start, pair the host user whose XDG_CONFIG_HOME is\n"
+		"                         XDG_DIR with the station (keys made if absent), as\n"
+		"                         scanfit pair would: tests then run encrypted\n"
 		"  --pty-file FILE        write the host side pty path into FILE\n"
 		"  --pty-link PATH        make PATH a symlink to the host side pty\n"
 		"  --record FILE          emulator records: ENABLE/LED/input changes with CLOCK_MONOTONIC\n"
@@ -119,7 +122,7 @@ enum {
 	O_RIPPLE_PERIOD, O_STALL, O_WIDTH, O_HEIGHT, O_SLIT_X, O_SLIT_W, O_EXPOSURE, O_FPS, O_FOCAL,
 	O_PITCH, O_CAM_H, O_CAM_R, O_SUPER, O_TIME_SAMPLES, O_COLUMNS, O_YUYV, O_SUBJECT,
 	O_SUBJECT_TEX, O_PORTRAIT, O_TARGET, O_TARGET_R, O_DROP, O_CORRUPT, O_UNPLUG, O_ESTOP,
-	O_ESTOP_REL, O_BUTTON, O_BUTTON_EVERY, O_ALLOW_REMOTE, O_LINE_BAUD, O_CUT_AFTER_SCAN, O_SEED, O_ILLUM, O_VIGNETTE,
+	O_ESTOP_REL, O_BUTTON, O_BUTTON_EVERY, O_ALLOW_REMOTE, O_PAIR_HOST, O_LINE_BAUD, O_CUT_AFTER_SCAN, O_SEED, O_ILLUM, O_VIGNETTE,
 };
 
 static const struct option opts[] = {
@@ -179,6 +182,7 @@ static const struct option opts[] = {
 	{ "button-at", required_argument, NULL, O_BUTTON },
 	{ "button-every", required_argument, NULL, O_BUTTON_EVERY },
 	{ "allow-remote", no_argument, NULL, O_ALLOW_REMOTE },
+	{ "pair-host", required_argument, NULL, O_PAIR_HOST },
 	{ "seed", required_argument, NULL, O_SEED },
 	{ "help", no_argument, NULL, 'h' },
 	{ "version", no_argument, NULL, 'V' },
@@ -337,6 +341,7 @@ static int parse(int argc, char **argv, struct emu_station_config *c)
 		case O_BUTTON: r = when(n, optarg, &c->button_at); break;
 		case O_BUTTON_EVERY: r = num(n, optarg, 0.01, 1e6, &c->button_every); break;
 		case O_ALLOW_REMOTE: c->allow_remote = true; break;
+		case O_PAIR_HOST: c->pair_host = optarg; break;
 		case O_SEED: r = num(n, optarg, 0, 4294967295.0, &d); c->seed = (uint32_t)d; break;
 		default: usage(stderr); return -1;
 		}

@@ -333,10 +333,13 @@ static void device_line(struct transport *t, const char *where)
 	struct msg req = MSG_INIT(STATUS_GET), *st;
 	struct errbuf eb = { "" };
 	struct link_peer p;
+	struct link_trust tr;
 	struct link *l;
 	char fpr[IDENTITY_FPR_LEN];
 
+	station_link_trust(&cfg, &tr);
 	l = link_open(t, &cfg, &eb);
+	link_trust_wipe(&tr);
 	if (!l || link_wait_connected(l, 3000, &eb) < 0) {
 		printf("%-34s  no answer: %s\n", where, eb.msg);
 		link_close(l);

@@ -110,6 +110,7 @@ static double now_s(void)
 static struct link *open_where(const struct station_where *wh, int timeout_ms, struct errbuf *eb)
 {
 	struct link_config cfg = LINK_CONFIG_INIT(LINK_ROLE_HOST);
+	struct link_trust tr;
 	struct transport *t;
 	struct link *l;
 
@@ -123,7 +124,9 @@ static struct link *open_where(const struct station_where *wh, int timeout_ms, s
 	if (!t)
 		return NULL;
 	cfg.caps = LINK_CAP_ZSTD;
+	station_link_trust(&cfg, &tr);
 	l = link_open(t, &cfg, eb);
+	link_trust_wipe(&tr);
 	if (!l)
 		return NULL;
 	if (link_wait_connected(l, timeout_ms, eb) < 0) {

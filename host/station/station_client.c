@@ -64,8 +64,23 @@ static int find_only_usb(const struct station_addr *a, struct usb_transport_opts
 	return 0;
 }
 
+void station_link_trust(struct link_config *cfg, struct link_trust *tr)
+{
+	static _Atomic int said;
+	struct errbuf eb = { "" };
+
+	cfg->trust = NULL;
+	if (link_trust_load_host(tr, NULL, 0, &eb) == 0) {
+		cfg->trust = tr;
+		return;
+	}
+	if (!said++)
+		fprintf(stderr, "scanfit: %s (continuing unpaired)\n", eb.msg);
+}
+
 struct link *station_open(const struct station_addr *a, int timeout_ms, struct errbuf *eb)
 {
+	struct link_trust tr;
 	struct link_config cfg = LINK_CONFIG_INIT(LINK_ROLE_HOST);
 	struct usb_transport_opts uo = { .vid = a->vid, .pid = a->pid };
 	const char *port = a->port;
@@ -90,7 +105,9 @@ struct link *station_open(const struct station_addr *a, int timeout_ms, struct e
 	if (!t)
 		return NULL;
 	cfg.caps = LINK_CAP_ZSTD;
+	station_link_trust(&cfg, &tr);
 	l = link_open(t, &cfg, eb);
+	link_trust_wipe(&tr);
 	if (!l)
 		return NULL;
 	rc = link_wait_connected(l, timeout_ms, eb);

@@ -11,6 +11,7 @@
 
 #include "common/errbuf.h"
 #include "common/link.h"
+#include "common/link_trust.h"
 
 #define STATION_DEFAULT_BAUD   921600
 #define STATION_PORT_ENV       "SCANFIT_PORT"	/* default --port */
@@ -30,6 +31,11 @@ int station_parse_usb_ids(const char *s, uint16_t *vid, uint16_t *pid);
  * handshake. Returns the link (close with link_close) or NULL with errno:
  * ENOENT nothing found, ENOTUNIQ several stations (eb lists them), EPROTO
  * incompatible station, ETIMEDOUT no answer; eb says which and why. */
+/* The host user's trust for cfg (identity and pinned stations, common/
+ * link_trust.h): sessions with a pinned station are encrypted. A key that
+ * cannot be loaded is said on stderr once and the link runs without (the
+ * station then answers "not paired"). Wipe tr after link_open. */
+void station_link_trust(struct link_config *cfg, struct link_trust *tr);
 struct link *station_open(const struct station_addr *a, int timeout_ms, struct errbuf *eb);
 
 /* The connected peer in words: "scanstation 0.1.0 (emulator)". Thread-local

@@ -87,7 +87,8 @@ if emu_start a --storage "$T/store"; then
 	grep -q "^key: *$f1 " <<<"$out" && pass "scanfit status: '$(grep '^key:' <<<"$out")'" ||
 		fail "scanfit status has no key line: $out"
 	emu_stop
-	emu_start b --storage "$T/store2" >/dev/null && {
+	# unpaired: a pairing provisioned before start would make the key first
+	EMU_XDG=$T/xdg-b EMU_PAIR=0 emu_start b --storage "$T/store2" >/dev/null && {
 		grep -q "identity: station key fingerprint [A-Z2-7-]* (new key: put this on the station's label)" \
 			"$T/b.daemon.log" && [ -f "$T/store2/identity/station.key" ] &&
 			pass "first start of a new station makes its key and says so" ||

@@ -2,6 +2,12 @@
 # start/stop scanstation-emu in the background with a pty link, wait until
 # the arm is homed, clean every started process up on any exit.
 # Needs B (the build dir, absolute) and T (a temp dir) set by the caller.
+#
+# Pairing (issue 11): every emulator started here is paired with a test host
+# user before it starts (scanstation-emu --pair-host), whose configuration
+# directory is exported as XDG_CONFIG_HOME ($EMU_XDG, default $T/xdg, never
+# the user's own), so scanfit talks to it encrypted without a button press.
+# EMU_PAIR=0 before emu_start: an unpaired station (for the refusal tests).
 
 EMU_PIDS=""
 pass() { echo "PASS: $*"; }
@@ -42,12 +48,20 @@ emu_start_once() {
 	local name=$1
 	shift
 	PORT=$T/$name.port
-	"$B/scanstation-emu" --pty-link "$PORT" --workdir "$T" \
+	XDG_CONFIG_HOME=${EMU_XDG:-$T/xdg}
+	export XDG_CONFIG_HOME
+	local pair=(--pair-host "$XDG_CONFIG_HOME")
+	[ "${EMU_PAIR:-1}" = 0 ] && pair=()
+	"$B/scanstation-emu" --pty-link "$PORT" --workdir "$T" "${pair[@]}" \
 		--daemon-log "$T/$name.daemon.log" "$@" > "$T/$name.emu.log" 2>&1 &
 	EMU_PID=$!
 	EMU_PIDS="$EMU_PIDS $EMU_PID"
 	for _ in $(seq 300); do
 		if [ -e "$PORT" ] && "$B/scanfit" status --port "$PORT" 2>/dev/null | grep -q ", homed"; then
+			return 0
+		fi
+		if [ "${EMU_PAIR:-1}" = 0 ] && [ -e "$PORT" ] &&
+			"$B/scanfit" status --port "$PORT" 2>&1 | grep -q "not paired"; then
 			return 0
 		fi
 		kill -0 "$EMU_PID" 2>/dev/null || break
