@@ -204,10 +204,12 @@ static void kk_done(struct link *l)
 	noise_cipher_wipe(&rx);
 	noise_handshake_free(l->hs);
 	l->hs = NULL;
+	int i = keylist_find_key(&l->trust->peers, l->peer.static_key);
+
 	l->sec = LINK_SEC_READY;
 	l->peer.paired = true;
 	log_info("link %s: session %08" PRIx32 " encrypted (Noise KK with %s %s)", transport_name(l->t),
-		 l->session, link_role_name(l->peer.role), l->peer.board_id);
+		 l->session, link_role_name(l->peer.role), i >= 0 ? l->trust->peers.e[i].name : "?");
 	pthread_cond_broadcast(&l->cv);
 }
 

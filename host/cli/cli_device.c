@@ -533,6 +533,16 @@ static int cmd_logs(int argc, char **argv, struct dev_opts *o, int seconds)
 	l = open_station(argv[0], o, &ec);
 	if (!l)
 		return ec;
+	{	/* nothing is asked here: say why nothing will come */
+		struct link_peer p;
+
+		if (link_get_peer(l, &p) == 0 && !p.paired) {
+			fprintf(stderr, "scanfit %s: %s: %s\n", argv[0], station_describe(l),
+				LINK_NOT_PAIRED_TEXT);
+			link_close(l);
+			return CLI_EXIT_REFUSED;
+		}
+	}
 	o->quiet = 0;
 	while (!interrupted && (!end || progress_now() < end)) {
 		if (link_recv(l, &ev, 200) == 0) {

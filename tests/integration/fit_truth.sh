@@ -85,7 +85,9 @@ esac
 # the real station: the emulator scans the subject, scanfit downloads the scan
 PORT=$T/station.tty
 mkdir -p "$T/station"
+export XDG_CONFIG_HOME=$T/xdg	# the test host user, paired with the station before it starts
 "$B/scanstation-emu" --storage "$T/station/store" --workdir "$T/station" --pty-link "$PORT" \
+	--pair-host "$XDG_CONFIG_HOME" \
 	--daemon-log "$T/station/daemon.log" --columns-per-rev 1024 \
 	--subject "$D/subject.obj" --subject-texture "$D/subject.png" > "$T/station/emu.log" 2>&1 &
 emu_pid=$!

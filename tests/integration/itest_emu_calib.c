@@ -27,6 +27,7 @@
 #include "common/log.h"
 #include "common/msg.h"
 #include "common/transport.h"
+#include "common/link_trust.h"
 #include "tests/support/emu_run.h"
 
 /* Far below the ~13 s the calibration below takes: a daemon that
@@ -120,8 +121,13 @@ static struct link *connect_station(const char *port)
 	struct link_config cfg = LINK_CONFIG_INIT(LINK_ROLE_HOST);
 	struct errbuf eb = { "" };
 	struct transport *t = NULL;
+	struct link_trust tr;
 	struct link *l;
 
+	/* the test host user emu_run_start paired with the station */
+	if (link_trust_load_host(&tr, NULL, 0, &eb) < 0)
+		fail_msg("host trust: %s", eb.msg);
+	cfg.trust = &tr;
 	for (int i = 0; i < 100 && !t; i++) {
 		t = transport_tty_open(port, 115200, &eb);
 		if (!t)
@@ -130,6 +136,7 @@ static struct link *connect_station(const char *port)
 	if (!t)
 		fail_msg("%s: %s", port, eb.msg);
 	l = link_open(t, &cfg, &eb);
+	link_trust_wipe(&tr);
 	assert_non_null(l);
 	if (link_wait_connected(l, 10000, &eb) < 0)
 		fail_msg("no session: %s", eb.msg);

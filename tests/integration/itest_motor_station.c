@@ -23,7 +23,9 @@
 #include <cmocka.h>
 
 #include "board/emu/emu_devices.h"
+#include "board/emu/emu_pairing.h"
 #include "common/link.h"
+#include "common/link_trust.h"
 #include "common/log.h"
 #include "common/scanmeta.h"
 #include "common/sha256.h"
@@ -249,6 +251,17 @@ static int setup(void **state)
 		"[safety]\nconfirm_timeout_s = 2\n", store_dir);
 	fclose(f);
 	mkdir(store_dir, 0750);
+	{	/* pair the test host user with the station before it starts */
+		char xdg[300];
+		struct errbuf peb = { { 0 } };
+
+		snprintf(xdg, sizeof(xdg), "%s/xdg", dir);
+		setenv("XDG_CONFIG_HOME", xdg, 1);
+		if (emu_pair_provision(store_dir, xdg, "itest-station", &peb) < 0) {
+			printf("pairing: %s\n", peb.msg);
+			return -1;
+		}
+	}
 	/* Stand in for systemd: a notify socket and a 1 s watchdog. */
 	{
 		struct sockaddr_un sa = { .sun_family = AF_UNIX };
@@ -304,7 +317,14 @@ static struct link *host_link(void)
 	tcgetattr(fd, &tio);
 	cfmakeraw(&tio);
 	tcsetattr(fd, TCSANOW, &tio);
-	l = link_open(transport_fd_new(fd, fd, "pty-master"), &lc, &eb);
+	{
+		struct link_trust ht;
+
+		assert_int_equal(link_trust_load_host(&ht, NULL, 0, &eb), 0);
+		lc.trust = &ht;
+		l = link_open(transport_fd_new(fd, fd, "pty-master"), &lc, &eb);
+		link_trust_wipe(&ht);
+	}
 	assert_non_null(l);
 	if (link_wait_connected(l, 5000, &eb) < 0)
 		printf("host link: %s\n", eb.msg);

@@ -18,7 +18,9 @@
 
 #include "board/emu/emu_bed_priv.h"
 #include "board/emu/emu_devices.h"
+#include "board/emu/emu_pairing.h"
 #include "common/link.h"
+#include "common/link_trust.h"
 #include "common/log.h"
 #include "common/transfer.h"
 #include "firmware/stationd.h"
@@ -86,6 +88,17 @@ static int setup(void **state)
 		"[link]\ndevice = ffs:/dev/usb-ffs/scanstation\n"
 		"[safety]\nallow_remote_start = yes\n", dir);
 	fclose(f);
+	{	/* pair the test host user with the station before it starts */
+		char xdg[300];
+		struct errbuf eb = { { 0 } };
+
+		snprintf(xdg, sizeof(xdg), "%s/xdg", dir);
+		setenv("XDG_CONFIG_HOME", xdg, 1);
+		if (emu_pair_provision(dir, xdg, "ffs-station", &eb) < 0) {
+			printf("pairing: %s\n", eb.msg);
+			return -1;
+		}
+	}
 	return 0;
 }
 
@@ -137,7 +150,14 @@ static void test_scan_over_usb(void **state)
 	assert_int_equal(pthread_create(&station_thread, NULL, run_station, NULL), 0);
 
 	fd = dup(ffs_emu_host_fd(ffsemu));
-	l = link_open(transport_fd_new(fd, fd, "ffs-host"), &lc, &eb);
+	{
+		struct link_trust ht;
+
+		assert_int_equal(link_trust_load_host(&ht, NULL, 0, &eb), 0);
+		lc.trust = &ht;
+		l = link_open(transport_fd_new(fd, fd, "ffs-host"), &lc, &eb);
+		link_trust_wipe(&ht);
+	}
 	assert_non_null(l);
 	assert_int_equal(link_wait_connected(l, 5000, &eb), 0);
 	for (int i = 0; i < 200 && !homed; i++) {

@@ -44,6 +44,8 @@ int emu_run_start(struct emu_run *r, const char *store_dir, const char *const *a
 		snprintf(r->store, sizeof(r->store), "%s/store", r->dir);
 	snprintf(r->record, sizeof(r->record), "%s/record.txt", r->dir);
 	snprintf(r->log, sizeof(r->log), "%s/daemon.log", r->dir);
+	snprintf(r->xdg, sizeof(r->xdg), "%s/xdg", r->dir);
+	setenv("XDG_CONFIG_HOME", r->xdg, 1);
 	char abs[4096];
 	if (realpath("board/boards/emu.conf", abs))
 		snprintf(r->pinmap, sizeof(r->pinmap), "%s", abs);
@@ -58,6 +60,8 @@ int emu_run_start(struct emu_run *r, const char *store_dir, const char *const *a
 	argv[n++] = r->log;
 	argv[n++] = "--workdir";
 	argv[n++] = r->dir;
+	argv[n++] = "--pair-host";
+	argv[n++] = r->xdg;
 	if (r->pinmap[0]) {
 		argv[n++] = "--pinmap";
 		argv[n++] = r->pinmap;

@@ -14,6 +14,7 @@
 struct emu_run {
 	char dir[256];			/* temp dir of this run */
 	char store[300], record[300], log[300], pinmap[4096];
+	char xdg[300];			/* the paired test host user's XDG_CONFIG_HOME */
 	pid_t pid;			/* the emulator */
 	int status;			/* its exit status once reaped (-1 before) */
 };
@@ -22,6 +23,10 @@ struct emu_run {
 bool emu_run_program(const char *name, char *out, size_t len);
 /* Creates the run dir (store inside unless store_dir is given) and starts
  * the emulator with the default station flags plus args (NULL-terminated).
+ * The station is paired with a test host user (scanstation-emu --pair-host)
+ * whose configuration directory r->xdg this process exports as
+ * XDG_CONFIG_HOME, so links opened with that user's trust (and scanfit
+ * children) talk to it encrypted.
  * Returns 0 or negative errno. */
 int emu_run_start(struct emu_run *r, const char *store_dir, const char *const *args);
 /* Waits until the daemon log contains needle (true) or timeout_s passes or

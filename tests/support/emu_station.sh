@@ -61,7 +61,7 @@ emu_start_once() {
 			return 0
 		fi
 		if [ "${EMU_PAIR:-1}" = 0 ] && [ -e "$PORT" ] &&
-			"$B/scanfit" status --port "$PORT" 2>&1 | grep -q "not paired"; then
+			"$B/scanfit" status --port "$PORT" 2>&1 | grep -qE "not paired|not the one pinned"; then
 			return 0
 		fi
 		kill -0 "$EMU_PID" 2>/dev/null || break
