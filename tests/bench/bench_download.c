@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "common/link.h"
+#include "common/link_trust.h"
 #include "common/log.h"
 #include "common/transfer.h"
 #include "common/transport.h"
@@ -134,11 +135,18 @@ static double now_s(void)
 	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
 }
 
-/* Downloads scan-1 (src) over host/station links; fills f. */
+/* Paired keys for the encrypted runs (issue 11: Noise KK, every message a
+ * record); NULL trusts: the plaintext link. */
+static struct link_trust host_trust, station_trust;
+
+/* Downloads scan-1 (src) over host/station links; fills f. encrypted: the
+ * two links trust each other (KK session, records). */
 static void bench_link(struct transport *ht, struct transport *st, const char *src, const char *dst,
-		       const char *what, struct figure *f)
+		       const char *what, bool encrypted, struct figure *f)
 {
 	struct link_config hc = LINK_CONFIG_INIT(LINK_ROLE_HOST), sc = LINK_CONFIG_INIT(LINK_ROLE_STATION);
+	hc.trust = encrypted ? &host_trust : NULL;
+	sc.trust = encrypted ? &station_trust : NULL;
 	struct transfer_opts o = TRANSFER_OPTS_INIT;
 	struct transfer_result r;
 	struct errbuf eb = { "" };
@@ -153,8 +161,12 @@ static void bench_link(struct transport *ht, struct transport *st, const char *s
 		link_close(sl);
 		return;
 	}
+	struct link_peer peer;
+
 	if (link_wait_connected(hl, 10000, &eb) < 0) {
 		fprintf(stderr, "bench %s: no session: %s\n", what, eb.msg);
+	} else if (link_get_peer(hl, &peer) < 0 || peer.paired != encrypted) {
+		fprintf(stderr, "bench %s: the session is %s\n", what, encrypted ? "not encrypted" : "encrypted");
 	} else {
 		o.compress = false;	/* the file is incompressible: measure the path, not zstd */
 		t0 = now_s();
@@ -289,6 +301,7 @@ int main(int argc, char **argv)
 {
 	char dir[64] = "/tmp/bench_download_XXXXXX", src[128], dst[128], cmd[160];
 	struct series usb_link = { 0 }, usb_raw = { 0 }, pty_link = { 0 }, pty_raw = { 0 };
+	struct series usb_enc = { 0 }, pty_enc = { 0 };
 	struct serial_fig ser_clean, ser_lossy;
 	char ssrc[128];
 	struct figure fig;
@@ -305,6 +318,10 @@ int main(int argc, char **argv)
 		return 2;
 	}
 	log_set_level(LOG_LVL_WARN);
+	if (noise_keypair_generate(&host_trust.self) < 0 || noise_keypair_generate(&station_trust.self) < 0 ||
+	    keylist_add(&host_trust.peers, station_trust.self.pub, "bench-station") < 0 ||
+	    keylist_add(&station_trust.peers, host_trust.self.pub, "bench-host") < 0)
+		return 1;
 	for (int i = 0; i < 1 << 20; i++)
 		pattern[i] = (uint8_t)(i * 2654435761u >> 24);
 	if (!mkdtemp(dir))
@@ -328,8 +345,14 @@ int main(int argc, char **argv)
 			fprintf(stderr, "bench: %s\n", eb.msg);
 			return 1;
 		}
-		bench_link(ht, usb_emu_station_transport(emu), src, dst, "usb", &fig);
+		bench_link(ht, usb_emu_station_transport(emu), src, dst, "usb", false, &fig);
 		series_add(&usb_link, &fig);
+		if (!(ht = usb_transport_open(NULL, &eb))) {
+			fprintf(stderr, "bench: %s\n", eb.msg);
+			return 1;
+		}
+		bench_link(ht, usb_emu_station_transport(emu), src, dst, "usb encrypted", true, &fig);
+		series_add(&usb_enc, &fig);
 		bench_usb_raw(emu, pattern, &fig);
 		series_add(&usb_raw, &fig);
 	}
@@ -346,12 +369,24 @@ int main(int argc, char **argv)
 			struct transport *pt = transport_tty_open(slave, BENCH_BAUD, &eb);
 
 			if (pt)
-				bench_link(pt, transport_fd_new(m, m, "pty-master"), src, dst, "pty", &fig);
+				bench_link(pt, transport_fd_new(m, m, "pty-master"), src, dst, "pty", false, &fig);
 			else
 				fprintf(stderr, "bench pty: %s\n", eb.msg);
 			close(s);
 		}
 		series_add(&pty_link, &fig);
+		memset(&fig, 0, sizeof(fig));
+		if (openpty(&m, &s, slave, NULL, NULL) == 0) {
+			struct transport *pt = transport_tty_open(slave, BENCH_BAUD, &eb);
+
+			if (pt)
+				bench_link(pt, transport_fd_new(m, m, "pty-master"), src, dst, "pty encrypted",
+					   true, &fig);
+			else
+				fprintf(stderr, "bench pty: %s\n", eb.msg);
+			close(s);
+		}
+		series_add(&pty_enc, &fig);
 		bench_pty_raw(pattern, &fig);
 		series_add(&pty_raw, &fig);
 	}
@@ -375,13 +410,26 @@ serial:
 	fprintf(o, "  \"runs\": %d,\n  \"sha256\": \"%s\",\n  \"results\": {\n", BENCH_RUNS, usb_link.best.sha);
 	if (!serial_only) {
 		put_fig(o, "usb_link_transfer", &usb_link, 0);
+		put_fig(o, "usb_link_transfer_encrypted", &usb_enc, 0);
 		put_fig(o, "usb_raw_bulk", &usb_raw, 0);
 		put_fig(o, "pty_link_transfer", &pty_link, 0);
+		put_fig(o, "pty_link_transfer_encrypted", &pty_enc, 0);
 		put_fig(o, "pty_raw", &pty_raw, 0);
 	}
 	put_serial(o, "serial_921600_raw", &ser_clean, 0, 0);
 	put_serial(o, "serial_921600_lossy", &ser_lossy, SERIAL_LOSS, 1);
-	fprintf(o, "  }\n}\n");
+	fprintf(o, "  }");
+	if (!serial_only && usb_link.best.seconds > 0 && usb_enc.best.seconds > 0 &&
+	    pty_link.best.seconds > 0 && pty_enc.best.seconds > 0) {
+		/* issue 11: encrypted download >= 0.8 x unencrypted, same run */
+		double ru = usb_link.best.seconds / usb_enc.best.seconds;
+		double rp = pty_link.best.seconds / pty_enc.best.seconds;
+
+		fprintf(o, ",\n  \"encrypted_over_plain\": { \"usb\": %.3f, \"pty\": %.3f }", ru, rp);
+		printf("encrypted / plain throughput (best runs): usb %.3f, pty %.3f (issue 11 asks >= 0.8)\n",
+		       ru, rp);
+	}
+	fprintf(o, "\n}\n");
 	fclose(o);
 	snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
 	if (system(cmd) != 0)
@@ -389,6 +437,6 @@ serial:
 	free(pattern);
 	if (serial_only)
 		return !ser_clean.ok || !ser_lossy.ok;
-	return usb_link.failed || usb_raw.failed || pty_link.failed || pty_raw.failed || !ser_clean.ok ||
+	return usb_link.failed || usb_enc.failed || pty_enc.failed || usb_raw.failed || pty_link.failed || pty_raw.failed || !ser_clean.ok ||
 	       !ser_lossy.ok ? 1 : 0;
 }
