@@ -39,6 +39,8 @@ struct mitm {
 	uint8_t plain[64];	/* T_PLAIN: an encoded plaintext message */
 	size_t plain_len;
 	uint64_t data_seen;
+	uint8_t needle[8];	/* bytes to look for in the DATA payloads host->station */
+	volatile int needle_seen;
 };
 
 static void put_frame(int fd, const struct frame_hdr *h, const uint8_t *p)
@@ -58,6 +60,10 @@ static void put_frame(int fd, const struct frame_hdr *h, const uint8_t *p)
 
 static void host_to_station(struct mitm *m, const struct frame_hdr *h, const uint8_t *p)
 {
+	if (h->type == FRAME_DATA)
+		for (uint32_t i = 0; i + sizeof(m->needle) <= h->len; i++)
+			if (!memcmp(p + i, m->needle, sizeof(m->needle)))
+				m->needle_seen = 1;
 	if (h->type != FRAME_DATA || h->len == 0 || (h->flags & (FRAME_F_MORE | FRAME_F_PIECE)) ||
 	    m->mode == T_NONE || m->done) {
 		if (h->type == FRAME_DATA)
@@ -146,8 +152,9 @@ static void keys(struct bed *b)
 }
 
 /* Opens station and host links through the relay; hc/sc NULL: no trust. */
-static void bed_open(struct bed *b, const struct link_trust *hc, const struct link_trust *sc,
-		     const uint8_t *station_claims)
+static void bed_open_tamper(struct bed *b, const struct link_trust *hc, const struct link_trust *sc,
+			    const uint8_t *station_claims, enum tamper mode, const uint8_t *plain,
+			    size_t plain_len)
 {
 	int a[2], c[2];
 	struct errbuf eb = { { 0 } };
@@ -163,6 +170,11 @@ static void bed_open(struct bed *b, const struct link_trust *hc, const struct li
 	memset(&b->m, 0, sizeof(b->m));
 	b->m.h = a[1];
 	b->m.s = c[1];
+	b->m.mode = mode;
+	b->m.skip = 1;		/* the first DATA message is KK message 0 */
+	if (plain_len)
+		memcpy(b->m.plain, plain, plain_len);
+	b->m.plain_len = plain_len;
 	assert_int_equal(pthread_create(&b->m.thr, NULL, mitm_main, &b->m), 0);
 	b->station = link_open(transport_fd_new(c[0], c[0], "station"), &s, &eb);
 	b->host = link_open(transport_fd_new(a[0], a[0], "host"), &h, &eb);
@@ -173,6 +185,12 @@ static void bed_open(struct bed *b, const struct link_trust *hc, const struct li
 	snprintf(b->file, sizeof(b->file), "%s/scan.ppm", b->dir);
 	assert_int_equal(tfile_make(b->file, 4096, 7, false), 0);
 	assert_int_equal(tstation_start(&b->ts, b->station, "S1", b->file), 0);
+}
+
+static void bed_open(struct bed *b, const struct link_trust *hc, const struct link_trust *sc,
+		     const uint8_t *station_claims)
+{
+	bed_open_tamper(b, hc, sc, station_claims, T_NONE, NULL, 0);
 }
 
 static void bed_close(struct bed *b)
@@ -211,9 +229,20 @@ static void test_paired_session_is_encrypted(void **state)
 
 	(void)state;
 	keys(&b);
-	bed_open(&b, &b.ht, &b.st, NULL);
-	assert_int_equal(link_wait_connected(b.host, 5000, &eb), 0);
-	assert_int_equal(ping(b.host, 0x1122334455667788ull, &eb), 0);
+	for (int pass = 0; pass < 2; pass++) {
+		/* pass 0 (control): plaintext links, the nonce is seen on the wire */
+		static const uint8_t le[8] = { 0x88, 0x77, 0x66, 0x55, 0x44, 0x33, 0x22, 0x11 };
+
+		bed_open(&b, pass ? &b.ht : NULL, pass ? &b.st : NULL, NULL);
+		memcpy(b.m.needle, le, sizeof(le));
+		assert_int_equal(link_wait_connected(b.host, 5000, &eb), 0);
+		assert_int_equal(ping(b.host, 0x1122334455667788ull, &eb), 0);
+		assert_int_equal(b.m.needle_seen, !pass);
+		if (!pass)
+			bed_close(&b);
+	}
+	printf("the PING's nonce crosses the relay in the clear on a plaintext link, not on the "
+	       "paired one\n");
 	assert_int_equal(link_get_peer(b.host, &hp), 0);
 	assert_int_equal(link_get_peer(b.station, &sp), 0);
 	assert_true(hp.paired);
@@ -334,20 +363,19 @@ static void tamper_case(enum tamper mode, const char *what)
 	struct link_stats hs, ss;
 	int rc;
 
+	uint8_t plain[64];
+	long n = 0;
+
 	keys(&b);
-	bed_open(&b, &b.ht, &b.st, NULL);
 	if (mode == T_PLAIN) {
 		struct msg req = MSG_INIT(SCAN_DELETE);
-		long n;
 
 		req.req_id = 77;
 		req.u.scan_delete.scan_id = "S1";
-		n = msg_encode(&req, b.m.plain, sizeof(b.m.plain), NULL);
+		n = msg_encode(&req, plain, sizeof(plain), NULL);
 		assert_true(n > 0);
-		b.m.plain_len = (size_t)n;
 	}
-	b.m.skip = 1;		/* the first DATA message is KK message 0 */
-	b.m.mode = mode;
+	bed_open_tamper(&b, &b.ht, &b.st, NULL, mode, plain, (size_t)n);
 	assert_int_equal(link_wait_connected(b.host, 5000, &eb), 0);
 	rc = ping(b.host, 42, &eb);
 	assert_true(rc == -ECONNRESET || rc == -ETIMEDOUT);
