@@ -21,6 +21,7 @@
 	M(0x04, PING,            ping,            REQ) \
 	M(0x05, PONG,            pong,            REP) \
 	M(0x06, NOISE,           noise,           CTL) \
+	M(0x07, UNPAIR,          unpair,          REQ) \
 	M(0x10, INFO_GET,        info_get,        REQ) \
 	M(0x11, INFO,            info,            REP) \
 	M(0x12, STATUS_GET,      status_get,      REQ) \
@@ -63,6 +64,7 @@
 	F(U64, nonce, 0) F(BLOB, pad, 65536)
 #define MSGF_noise(F) \
 	F(U8, kind, 0) F(BLOB, data, 1024)
+#define MSGF_unpair(F)
 #define MSGF_info_get(F)
 #define MSGF_info(F) \
 	F(STR, product, 31) F(STR, firmware, 63) F(STR, board_id, 63) \

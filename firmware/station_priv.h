@@ -10,6 +10,7 @@
 #include <stdint.h>
 
 #include "common/identity.h"
+#include "common/keylist.h"
 #include "common/link.h"
 #include "common/scanmeta.h"
 #include "firmware/calib.h"
@@ -70,6 +71,8 @@ struct station {
 	struct capture_info cam_info;
 	struct store *store;
 	struct noise_keypair identity;	/* the station's static key (station_identity.c) */
+	struct keylist allow;		/* paired host users (issue 11) */
+	char allow_path[CONFIG_PATH_MAX + 64];
 	char fingerprint[IDENTITY_FPR_LEN];
 	struct link *link;
 	struct timeline *tl;

@@ -432,6 +432,33 @@ static void serve_fault_reset(struct station *st, const struct msg *m)
 		link_reply_ok(st->link, m->req_id);
 }
 
+/* The host asks to be forgotten: its key, as its session's Noise KK proved
+ * it, leaves the allow-list (saved before the reply). */
+static void serve_unpair(struct station *st, const struct msg *m)
+{
+	struct errbuf eb = { "" };
+	struct link_peer p;
+	char name[KEYLIST_NAME_MAX + 1];
+	int i, rc;
+
+	if (link_get_peer(st->link, &p) < 0 || !p.paired ||
+	    (i = keylist_find_key(&st->allow, p.static_key)) < 0) {
+		link_reply_error(st->link, m->req_id, MSG_ERR_NOT_FOUND, "this host is not paired");
+		return;
+	}
+	snprintf(name, sizeof(name), "%s", st->allow.e[i].name);
+	keylist_remove(&st->allow, i);
+	if ((rc = keylist_save(st->allow_path, &st->allow, &eb)) < 0) {
+		keylist_add(&st->allow, p.static_key, name);
+		reply_errno(st, m, rc, eb.msg);
+		return;
+	}
+	link_set_trusted(st->link, &st->allow);
+	log_info("pairing: host %s unpaired itself (%zu paired host%s left)", name, st->allow.n,
+		 st->allow.n == 1 ? "" : "s");
+	link_reply_ok(st->link, m->req_id);
+}
+
 static void serve_ping(struct station *st, const struct msg *m)
 {
 	struct msg r = MSG_INIT(PONG);
@@ -472,6 +499,7 @@ void serve_request(struct station *st, const struct msg *m)
 	case MSG_CONFIG_GET: serve_config(st, m, false); break;
 	case MSG_CONFIG_SET: serve_config(st, m, true); break;
 	case MSG_FAULT_RESET: serve_fault_reset(st, m); break;
+	case MSG_UNPAIR: serve_unpair(st, m); break;
 	default:
 		if (m->req_id && msg_type_class(m->type) == MSG_CLASS_REQ)
 			link_reply_error(st->link, m->req_id, MSG_ERR_UNSUPPORTED,

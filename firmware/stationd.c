@@ -309,15 +309,17 @@ static int stationd_open_link(struct station *st, struct errbuf *eb)
 	struct link_trust tr;
 	struct transport *t;
 	const char *dev = st->cfg.link.device;
-	char path[CONFIG_PATH_MAX + 64];
 	int rc;
 
 	/* issue 11: only hosts on the allow-list get a session (Noise KK) */
 	memset(&tr, 0, sizeof(tr));
-	if ((rc = station_allowlist_load(&st->cfg, &tr.peers, path, sizeof(path), eb)) < 0)
+	if ((rc = station_allowlist_load(&st->cfg, &st->allow, st->allow_path, sizeof(st->allow_path),
+					 eb)) < 0)
 		return rc;
 	tr.self = st->identity;
-	log_info("pairing: %zu paired host%s (%s)", tr.peers.n, tr.peers.n == 1 ? "" : "s", path);
+	tr.peers = st->allow;
+	log_info("pairing: %zu paired host%s (%s)", tr.peers.n, tr.peers.n == 1 ? "" : "s",
+		 st->allow_path);
 
 	if (strncmp(dev, "ffs:", 4) == 0)	/* USB gadget: FunctionFS mount point */
 		t = transport_ffs_open(dev[4] ? dev + 4 : NULL, eb);

@@ -1437,11 +1437,61 @@ static int cmd_calibrate(int argc, char **argv, struct dev_opts *o, const char *
 	return ec;
 }
 
+/* ---- unpair ------------------------------------------------------------ */
+
+/* Asks the station (over the paired, encrypted session) to forget this host
+ * user, then forgets the station's key here. */
+static int cmd_unpair(int argc, char **argv, struct dev_opts *o)
+{
+	struct link_trust tr;
+	struct errbuf eb = { "" };
+	struct msg req = MSG_INIT(UNPAIR);
+	struct link_peer p;
+	struct link *l;
+	char pins[4096], fpr[IDENTITY_FPR_LEN], name[KEYLIST_NAME_MAX + 1];
+	int ec = 0, rc, i;
+
+	if (optind != argc)
+		return usage_error(argv[0], "unexpected argument '%s'", argv[optind]);
+	l = open_station(argv[0], o, &ec);
+	if (!l)
+		return ec;
+	link_get_peer(l, &p);
+	if (!p.paired) {
+		fprintf(stderr, "scanfit %s: %s: this host user is not paired with it: nothing to "
+			"unpair\n", argv[0], station_describe(l));
+		link_close(l);
+		return CLI_EXIT_REFUSED;
+	}
+	rc = link_call(l, &req, MSG_OK, NULL, DEFAULT_CALL_MS, &eb);
+	link_close(l);
+	if (rc < 0)
+		return call_failed(argv[0], rc, &eb);
+	if (link_trust_load_host(&tr, pins, sizeof(pins), &eb) < 0 ||
+	    (i = keylist_find_key(&tr.peers, p.static_key)) < 0) {
+		fprintf(stderr, "scanfit %s: the station forgot this host, but its pin is not in "
+			"%s: %s\n", argv[0], pins, eb.msg[0] ? eb.msg : "no such pin");
+		return CLI_EXIT_REFUSED;
+	}
+	snprintf(name, sizeof(name), "%s", tr.peers.e[i].name);
+	keylist_remove(&tr.peers, i);
+	rc = keylist_save(pins, &tr.peers, &eb);
+	link_trust_wipe(&tr);
+	if (rc < 0) {
+		fprintf(stderr, "scanfit %s: the station forgot this host, but %s\n", argv[0], eb.msg);
+		return CLI_EXIT_REFUSED;
+	}
+	identity_fingerprint(p.static_key, fpr);
+	printf("unpaired: station %s (key %s) no longer knows this host user, and its key is no "
+	       "longer pinned in %s\n", name, fpr, pins);
+	return 0;
+}
+
 /* ---- dispatch --------------------------------------------------------- */
 
 static const char *const device_commands[] = {
 	"devices", "status", "home", "logs", "config", "scans", "scan", "download",
-	"abort", "reset", "calibrate", NULL
+	"abort", "reset", "calibrate", "unpair", NULL
 };
 
 bool cli_device_is_command(const char *name)
@@ -1503,6 +1553,9 @@ void cli_device_usage(FILE *f)
 		"                             scan library (scanfit library --help) as that\n"
 		"                             subject's; --library WHERE names the library\n"
 		"  abort                      abort the running scan\n"
+		"  unpair                     end this host user's pairing with the station: it\n"
+		"                             forgets this host's key, and its key is no longer\n"
+		"                             pinned here (the next session is 'not paired')\n"
 		"  reset                      clear a latched fault (after fixing its cause)\n"
 		"  calibrate [all|motor|camera|KIND] [--params JSON]\n"
 		"                             technician: motor (steps per revolution, home\n"
@@ -1649,5 +1702,7 @@ int cli_device_main(int argc, char **argv)
 		return cmd_download(argc, argv, &o, out, meta, compress, keep_raw);
 	if (strcmp(cmd, "calibrate") == 0)
 		return cmd_calibrate(argc, argv, &o, params);
+	if (strcmp(cmd, "unpair") == 0)
+		return cmd_unpair(argc, argv, &o);
 	return usage_error(cmd, "%s", "unknown station command");
 }

@@ -37,7 +37,7 @@ static void scanfit_help(FILE *f)
 		fprintf(f, "    %-12s %s\n", cmds[i]->name, cmds[i]->summary);
 	fprintf(f,
 		"    devices, status, home, logs, config, scans, scan, download, abort,\n"
-		"    reset, calibrate: the station commands (STATION COMMANDS below)\n"
+		"    reset, calibrate, unpair: the station commands (STATION COMMANDS below)\n"
 		"\n    Each command's options: scanfit COMMAND --help (all listed below).\n\n"
 		"GLOBAL OPTIONS\n"
 		"    -h, --help       show this help and exit\n"

@@ -76,5 +76,25 @@ if EMU_PAIR=0 emu_start impostor --storage "$T/store-impostor"; then
 else
 	fail "impostor emulator did not start"
 fi
+# 4. scanfit unpair: the station forgets this host, the host its pin
+if emu_start unpairing --storage "$T/store"; then
+	key=$(awk '{print $1}' "$T/store/identity/allowed_hosts" | grep -v '^#' | head -1)
+	out=$("$B/scanfit" unpair --port "$PORT" 2>&1); rc=$?
+	[ $rc -eq 0 ] && grep -q "^unpaired: station emu-station" <<<"$out" &&
+		pass "scanfit unpair: $out" || fail "scanfit unpair: exit $rc: $out"
+	grep -q "$key" "$T/store/identity/allowed_hosts" && fail "the host's key is still on the allow-list" ||
+		pass "the station's allow-list no longer has the host's key"
+	[ -z "$(grep -v '^#' "$T/xdg/scanfit/stations")" ] && pass "the host's pin file is empty" ||
+		fail "pins left: $(cat "$T/xdg/scanfit/stations")"
+	out=$("$B/scanfit" scans --port "$PORT" 2>&1); rc=$?
+	[ $rc -ne 0 ] && grep -q "$NP" <<<"$out" && pass "after unpair: scans refused, 'not paired'" ||
+		fail "after unpair: exit $rc: $out"
+	out=$("$B/scanfit" unpair --port "$PORT" 2>&1); rc=$?
+	[ $rc -ne 0 ] && grep -q "not paired with it" <<<"$out" && pass "unpair again: exit $rc, $out" ||
+		fail "unpair again: exit $rc: $out"
+	emu_stop
+else
+	fail "emulator for unpair did not start"
+fi
 emu_sanitizer_check
 exit 0
