@@ -1,6 +1,6 @@
 /* keylist.h - a bounded list of trusted static public keys with names, in a
  * private file: the station's allow-list of paired host users and a host
- * user's pinned station keys (issue 11). Not used by the link yet.
+ * user's pinned station keys (issue 11; common/link_trust.h).
  *
  * File: text, mode 0600, one entry a line, "# ..." comments:
  *     <64 hex digits of the X25519 public key> <name>

@@ -192,6 +192,8 @@ enum link_state link_get_state(struct link *l)
 
 	pthread_mutex_lock(&l->mu);
 	s = l->state;
+	if (s == LINK_UP && !link_secure_settled(l))
+		s = LINK_CONNECTING;	/* its Noise KK is running: not usable yet */
 	pthread_mutex_unlock(&l->mu);
 	return s;
 }

@@ -8,8 +8,9 @@
  * the window only moves for records that authenticate (so injected garbage
  * with a huge nonce cannot push genuine records out).
  *
- * Not wired into the link yet (issue 11, step 3): the link still runs in
- * plaintext. Not thread-safe: one channel per link thread. */
+ * The link's sessions between paired peers carry every message as one
+ * record (common/link_secure.c, PROTOCOL.md section 7). Not thread-safe:
+ * one channel per link thread. */
 #ifndef COMMON_NOISE_CHANNEL_H
 #define COMMON_NOISE_CHANNEL_H
 

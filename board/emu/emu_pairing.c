@@ -3,6 +3,7 @@
 
 #include <errno.h>
 #include <limits.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -10,8 +11,11 @@
 #include "common/keylist.h"
 #include "common/link_trust.h"
 
+/* replace: an entry of that name with another key gives way (the test
+ * host user of an earlier run on the same store: the list stays bounded);
+ * otherwise the new entry takes name#<key digits>. */
 static int add_and_save(const char *path, const unsigned char *key, const char *name,
-			struct errbuf *eb)
+			bool replace, struct errbuf *eb)
 {
 	struct keylist kl;
 	char alt[KEYLIST_NAME_MAX + 1];
@@ -22,7 +26,9 @@ static int add_and_save(const char *path, const unsigned char *key, const char *
 	if (keylist_find_key(&kl, key) >= 0)
 		return 0;
 	i = keylist_find_name(&kl, name);
-	if (i >= 0) {	/* another station of this test bed with the same board id */
+	if (i >= 0 && replace) {
+		keylist_remove(&kl, i);
+	} else if (i >= 0) {	/* another station of this test bed with the same board id */
 		snprintf(alt, sizeof(alt), "%.50s#%02x%02x%02x%02x", name, key[0], key[1], key[2], key[3]);
 		name = alt;
 	}
@@ -45,10 +51,10 @@ int emu_pair_provision(const char *store, const char *xdg, const char *board_id,
 	if ((rc = identity_load_or_create(hdir, IDENTITY_HOST_KEY, &host, NULL, eb)) < 0)
 		goto out;
 	snprintf(path, sizeof(path), "%s/%s", sdir, LINK_TRUST_ALLOW_FILE);
-	if ((rc = add_and_save(path, host.pub, "test-host", eb)) < 0)
+	if ((rc = add_and_save(path, host.pub, "test-host", true, eb)) < 0)
 		goto out;
 	snprintf(path, sizeof(path), "%s/%s", hdir, LINK_TRUST_PIN_FILE);
-	rc = add_and_save(path, st.pub, board_id && *board_id ? board_id : "station", eb);
+	rc = add_and_save(path, st.pub, board_id && *board_id ? board_id : "station", false, eb);
 out:
 	noise_keypair_wipe(&st);
 	noise_keypair_wipe(&host);

@@ -9,7 +9,8 @@
 
 /* The station's key in store/identity/station.key and the host user's in
  * xdg/scanfit/identity.key (each made if absent, as their programs would);
- * the host's key on the station's allow-list (store/identity/allowed_hosts)
+ * the host's key on the station's allow-list (store/identity/allowed_hosts,
+ * as "test-host": an earlier run's test host on the same store gives way)
  * and the station's key pinned in xdg/scanfit/stations under board_id (or
  * board_id#<8 hex digits of the key> when board_id is pinned to another
  * station of the same test). 0 or -errno + eb. */
