@@ -110,13 +110,17 @@ void link_secure_start(struct link *l)
 			identity_fingerprint(l->peer.static_key, fpr);
 			refuse_host(l, "station %s presented a key (fingerprint %s) that is not the one "
 				    "pinned when it was paired: refused (a changed station key means a "
-				    "re-installed station or someone in between; if the station was "
-				    "re-keyed, run scanfit unpair, then pair it again)",
+				    "re-installed station or someone in between; if it was re-keyed, "
+				    "remove its line from $XDG_CONFIG_HOME/scanfit/" LINK_TRUST_PIN_FILE
+				    " and pair it again)",
 				    l->peer.board_id[0] ? l->peer.board_id : "station", fpr);
 			return;
 		}
-		log_info("link %s: %s %s is not paired: %s", transport_name(l->t),
+		if (l->peer.has_static_key)
+			identity_fingerprint(l->peer.static_key, fpr);
+		log_info("link %s: %s %s (key %s) is not paired: %s", transport_name(l->t),
 			 link_role_name(l->peer.role), l->peer.board_id,
+			 l->peer.has_static_key ? fpr : "none",
 			 l->cfg.role == LINK_ROLE_STATION ? "every request is refused" : "plaintext");
 		pthread_cond_broadcast(&l->cv);
 		return;
