@@ -29,6 +29,10 @@
 #define SERIAL_BYTES  1572880u	/* a 2048 x 256 RGB scan */
 #define SERIAL_LOSS   1e-3	/* lossy line: probability a byte is lost */
 
+/* Paired keys for the encrypted runs (issue 11: Noise KK, every message a
+ * record); NULL trusts: the plaintext link. */
+static struct link_trust host_trust, station_trust;
+
 /* One download over a relay paced to SERIAL_BAUD (raw: baud / 10 bytes/s
  * each way), uncompressed, with byte loss `loss`. */
 struct serial_fig {
@@ -41,7 +45,7 @@ struct serial_fig {
 static double now_s(void);
 
 static void bench_serial(const char *dir, const char *src, const char *dst, double loss,
-			 struct serial_fig *f)
+			 bool encrypted, struct serial_fig *f)
 {
 	struct relay_opts ro = { .rate_bps = SERIAL_BAUD / 10.0, .drop_rate = loss, .seed = 11 };
 	struct link_config hc = LINK_CONFIG_INIT(LINK_ROLE_HOST), sc = LINK_CONFIG_INIT(LINK_ROLE_STATION);
@@ -56,6 +60,8 @@ static void bench_serial(const char *dir, const char *src, const char *dst, doub
 	double t0;
 
 	memset(f, 0, sizeof(*f));
+	hc.trust = encrypted ? &host_trust : NULL;
+	sc.trust = encrypted ? &station_trust : NULL;
 	if (rel) {
 		sl = link_open(transport_tty_open(relay_path(rel, 0), SERIAL_BAUD, &eb), &sc, &eb);
 		hl = link_open(transport_tty_open(relay_path(rel, 1), SERIAL_BAUD, &eb), &hc, &eb);
@@ -134,10 +140,6 @@ static double now_s(void)
 	clock_gettime(CLOCK_MONOTONIC, &ts);
 	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
 }
-
-/* Paired keys for the encrypted runs (issue 11: Noise KK, every message a
- * record); NULL trusts: the plaintext link. */
-static struct link_trust host_trust, station_trust;
 
 /* Downloads scan-1 (src) over host/station links; fills f. encrypted: the
  * two links trust each other (KK session, records). */
@@ -302,7 +304,7 @@ int main(int argc, char **argv)
 	char dir[64] = "/tmp/bench_download_XXXXXX", src[128], dst[128], cmd[160];
 	struct series usb_link = { 0 }, usb_raw = { 0 }, pty_link = { 0 }, pty_raw = { 0 };
 	struct series usb_enc = { 0 }, pty_enc = { 0 };
-	struct serial_fig ser_clean, ser_lossy;
+	struct serial_fig ser_clean, ser_lossy, ser_enc;
 	char ssrc[128];
 	struct figure fig;
 	struct errbuf eb = { "" };
@@ -396,8 +398,9 @@ serial:
 	snprintf(ssrc, sizeof(ssrc), "%s/serial.ppm", dir);
 	if (tfile_make(ssrc, SERIAL_BYTES, 43, false) < 0)
 		return 1;
-	bench_serial(dir, ssrc, dst, 0, &ser_clean);
-	bench_serial(dir, ssrc, dst, SERIAL_LOSS, &ser_lossy);
+	bench_serial(dir, ssrc, dst, 0, false, &ser_clean);
+	bench_serial(dir, ssrc, dst, 0, true, &ser_enc);
+	bench_serial(dir, ssrc, dst, SERIAL_LOSS, false, &ser_lossy);
 
 	o = fopen(argv[1], "w");
 	if (!o)
@@ -417,8 +420,13 @@ serial:
 		put_fig(o, "pty_raw", &pty_raw, 0);
 	}
 	put_serial(o, "serial_921600_raw", &ser_clean, 0, 0);
+	put_serial(o, "serial_921600_encrypted", &ser_enc, 0, 0);
 	put_serial(o, "serial_921600_lossy", &ser_lossy, SERIAL_LOSS, 1);
 	fprintf(o, "  }");
+	if (ser_clean.ok && ser_enc.ok) {
+		fprintf(o, ",\n  \"serial_encrypted_over_plain\": %.3f", ser_clean.seconds / ser_enc.seconds);
+		printf("serial encrypted / plain throughput: %.3f\n", ser_clean.seconds / ser_enc.seconds);
+	}
 	if (!serial_only && usb_link.best.seconds > 0 && usb_enc.best.seconds > 0 &&
 	    pty_link.best.seconds > 0 && pty_enc.best.seconds > 0) {
 		/* issue 11: encrypted download >= 0.8 x unencrypted, same run */
@@ -436,7 +444,7 @@ serial:
 		return 1;
 	free(pattern);
 	if (serial_only)
-		return !ser_clean.ok || !ser_lossy.ok;
+		return !ser_clean.ok || !ser_enc.ok || !ser_lossy.ok;
 	return usb_link.failed || usb_enc.failed || pty_enc.failed || usb_raw.failed || pty_link.failed || pty_raw.failed || !ser_clean.ok ||
-	       !ser_lossy.ok ? 1 : 0;
+	       !ser_enc.ok || !ser_lossy.ok ? 1 : 0;
 }

@@ -20,6 +20,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "common/link_trust.h"
 #include "common/log.h"
 #include "common/sha256.h"
 #include "common/transfer.h"
@@ -86,6 +87,11 @@ struct result {
 	double write_size;	/* the sender's mean bytes per transport write */
 };
 
+/* Paired keys: the encrypted runs (issue 11: Noise KK, every message a
+ * record) use them when `encrypted` is set. */
+static struct link_trust host_trust, station_trust;
+static bool encrypted;
+
 /* One download over a connected host/station transport pair. */
 static int run_download(struct transport *st_t, struct transport *host_t, const char *src,
 			const char *dst, bool compress, struct result *r)
@@ -101,6 +107,8 @@ static int run_download(struct transport *st_t, struct transport *host_t, const 
 	int rc;
 
 	hc.caps = sc.caps = LINK_CAP_ZSTD;
+	hc.trust = encrypted ? &host_trust : NULL;
+	sc.trust = encrypted ? &station_trust : NULL;
 	st = link_open(st_t, &sc, &eb);
 	host = link_open(host_t, &hc, &eb);
 	if (!st || !host || tstation_start(&ts, st, "bench", src) < 0 ||
@@ -436,7 +444,7 @@ int main(int argc, char **argv)
 	const char *out = argc > 1 ? argv[1] : "link.json";
 	const char *dir = access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
 	char src[256], dst[256];
-	struct result pr, pz, sr, sz;
+	struct result pr, pz, sr, sz, pe, se;
 	struct lossy_row lr[3];
 	double lossy_clean = 0;
 	int lossy_bad;
@@ -446,6 +454,10 @@ int main(int argc, char **argv)
 
 	setvbuf(stdout, NULL, _IOLBF, 0);
 	log_set_level(LOG_LVL_WARN);
+	if (noise_keypair_generate(&host_trust.self) < 0 || noise_keypair_generate(&station_trust.self) < 0 ||
+	    keylist_add(&host_trust.peers, station_trust.self.pub, "bench-station") < 0 ||
+	    keylist_add(&station_trust.peers, host_trust.self.pub, "bench-host") < 0)
+		return 1;
 	snprintf(src, sizeof(src), "%s/bench_link_%d.src", dir, (int)getpid());
 	snprintf(dst, sizeof(dst), "%s/bench_link_%d.dst", dir, (int)getpid());
 	if (tfile_make(src, BENCH_BYTES, 3, true) < 0) {
@@ -480,6 +492,10 @@ int main(int argc, char **argv)
 	close(s);
 	pty_pair(&a, &b, NULL, NULL);
 	rc |= run_download(a, b, src, dst, true, &pz);
+	encrypted = true;	/* the same download between paired links */
+	pty_pair(&a, &b, NULL, NULL);
+	rc |= run_download(a, b, src, dst, false, &pe);
+	encrypted = false;
 
 	/* socketpair */
 	socketpair(AF_UNIX, SOCK_STREAM, 0, sv);
@@ -492,6 +508,11 @@ int main(int argc, char **argv)
 	socketpair(AF_UNIX, SOCK_STREAM, 0, sv);
 	rc |= run_download(transport_fd_new(sv[0], sv[0], "station"), transport_fd_new(sv[1], sv[1], "host"),
 			   src, dst, true, &sz);
+	encrypted = true;
+	socketpair(AF_UNIX, SOCK_STREAM, 0, sv);
+	rc |= run_download(transport_fd_new(sv[0], sv[0], "station"), transport_fd_new(sv[1], sv[1], "host"),
+			   src, dst, false, &se);
+	encrypted = false;
 	unlink(src);
 
 	lossy_bad = lossy_bench(dir, lr, &lossy_clean);
@@ -511,6 +532,10 @@ int main(int argc, char **argv)
 	fprintf(f, "  \"overhead_pct\": %.3f,\n  \"socket_overhead_pct\": %.3f,\n", pr.overhead_pct, sr.overhead_pct);
 	fprintf(f, "  \"pty_zstd_mib_s\": %.1f,\n  \"pty_zstd_wire_ratio\": %.3f,\n", pz.mib_s, pz.wire_ratio);
 	fprintf(f, "  \"socket_zstd_mib_s\": %.1f,\n  \"socket_zstd_wire_ratio\": %.3f,\n", sz.mib_s, sz.wire_ratio);
+	fprintf(f, "  \"pty_encrypted_mib_s\": %.1f,\n  \"pty_encrypted_over_plain\": %.3f,\n",
+		pe.mib_s, pe.mib_s / pr.mib_s);
+	fprintf(f, "  \"socket_encrypted_mib_s\": %.1f,\n  \"socket_encrypted_over_plain\": %.3f,\n",
+		se.mib_s, se.mib_s / sr.mib_s);
 	fprintf(f, "  \"retransmissions\": %llu,\n  \"fast_retransmissions\": %llu,\n",
 		(unsigned long long)(pr.retrans + pz.retrans + sr.retrans + sz.retrans),
 		(unsigned long long)(pr.fast + pz.fast + sr.fast + sz.fast));
@@ -538,6 +563,8 @@ int main(int argc, char **argv)
 	       "zstd: pty %.1f socket %.1f MiB/s (wire %.2f)\n", pr.mib_s, pr.write_size, pty_raw,
 	       pr.mib_s / pty_raw, pty_raw64k,
 	       sr.mib_s, sock_raw, sr.mib_s / sock_raw, pr.overhead_pct, pz.mib_s, sz.mib_s, pz.wire_ratio);
+	printf("encrypted (paired links): pty %.1f MiB/s (%.2f of plaintext), socket %.1f MiB/s (%.2f)\n",
+	       pe.mib_s, pe.mib_s / pr.mib_s, se.mib_s, se.mib_s / sr.mib_s);
 	if (lossy_bad)
 		fprintf(stderr, "bench_link: lossy-line goal missed (or a lossy run failed): see %s\n", out);
 	return rc || lossy_bad ? 1 : 0;

@@ -18,7 +18,7 @@ $(BENCH_DOWNLOAD): $(call obj,tests/bench/bench_download.c) $(TEST_HELPER_OBJS) 
 		-Wl,--start-group $(filter %.a,$^) -Wl,--end-group $(ALL_LDLIBS)
 
 .PHONY: bench-download
-## bench-download: 100 MB download over emulated USB and a pty vs raw bytes, 1.5 MB over a 921600-baud line clean and lossy -> $(BUILDDIR)/bench/download.json
+## bench-download: 100 MB download over emulated USB and a pty vs raw bytes, plaintext and encrypted (paired links), 1.5 MB over a 921600-baud line clean, clean encrypted and lossy -> $(BUILDDIR)/bench/download.json
 bench-download: $(BENCH_DOWNLOAD)
 	@mkdir -p $(BUILDDIR)/bench
 	$(Q)$(BENCH_DOWNLOAD) $(BUILDDIR)/bench/download.json

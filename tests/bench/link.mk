@@ -17,7 +17,7 @@ $(BENCH_LINK): $(call obj,tests/bench/bench_link.c) $(TEST_HELPER_OBJS) $(ALL_LI
 	$(Q)$(CC) $(LDFLAGS) -o $@ $(link_inputs) $(ALL_LDLIBS)
 
 .PHONY: bench-link
-## bench-link: 256 MiB link downloads over a pty and a socketpair vs raw bytes, lossy-line goodput -> $(BUILDDIR)/bench/link.json
+## bench-link: 256 MiB link downloads over a pty and a socketpair vs raw bytes, plaintext and encrypted (paired links), lossy-line goodput -> $(BUILDDIR)/bench/link.json
 bench-link: $(BENCH_LINK)
 	@mkdir -p $(BUILDDIR)/bench
 	$(Q)$(BENCH_LINK) $(BUILDDIR)/bench/link.json
