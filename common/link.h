@@ -13,7 +13,10 @@
  *	struct transport *t = transport_tty_open("/dev/ttyACM0", 115200, &eb);
  *	struct link_config cfg = LINK_CONFIG_INIT(LINK_ROLE_HOST);
  *	cfg.caps = LINK_CAP_ZSTD;
- *	struct link *l = link_open(t, &cfg, &eb);         // owns t from here
+ *	struct link_trust tr;                             // issue 11: our key + pins
+ *	if (link_trust_load_host(&tr, NULL, 0, &eb) == 0) // (common/link_trust.h)
+ *		cfg.trust = &tr;                          // paired: KK, encrypted
+ *	struct link *l = link_open(t, &cfg, &eb);         // owns t from here; copies tr
  *	if (link_wait_connected(l, 5000, &eb) < 0)        // handshake
  *		fprintf(stderr, "%s\n", eb.msg);           // e.g. incompatible peer
  *
