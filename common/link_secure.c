@@ -162,6 +162,16 @@ int link_secure_may_send(const struct link *l, const uint8_t *buf, size_t len)
 	return -ENOTCONN;
 }
 
+/* Rekey per download (Noise section 11.3): each direction's key is rekeyed
+ * right after the record carrying a SCAN_META (host) or SCAN_META_REPLY
+ * (station), the first message of every download and of its resumption, on
+ * both ends of that direction: a key taken later does not open the records
+ * of downloads before it. */
+static bool rekey_after(uint8_t type)
+{
+	return type == MSG_SCAN_META || type == MSG_SCAN_META_REPLY;
+}
+
 int link_secure_seal(struct link *l, uint8_t **buf, size_t *len)
 {
 	uint8_t ad[AD_LEN], *out;
@@ -180,6 +190,8 @@ int link_secure_seal(struct link *l, uint8_t **buf, size_t *len)
 		fail(l, "cannot seal a record (nonces used up)");
 		return rc;
 	}
+	if (*len && rekey_after((*buf)[0]))
+		noise_cipher_rekey(&l->ch.tx);
 	free(*buf);
 	*buf = out;
 	*len = n;
@@ -302,6 +314,8 @@ int link_secure_input(struct link *l, uint8_t **bufp, size_t *lenp)
 			     "a record did not authenticate (altered, injected or not encrypted)");
 			return 0;
 		}
+		if (n && rekey_after(out[0]))
+			noise_cipher_rekey(&l->ch.rx);
 		*bufp = out;
 		*lenp = n;
 		return 1;

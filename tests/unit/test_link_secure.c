@@ -21,6 +21,7 @@
 
 #include "common/frame.h"
 #include "common/link.h"
+#include "common/link_priv.h"
 #include "common/link_trust.h"
 #include "common/msg.h"
 #include "tests/support/pty_relay.h"
@@ -243,6 +244,35 @@ static void test_paired_session_is_encrypted(void **state)
 	}
 	printf("the PING's nonce crosses the relay in the clear on a plaintext link, not on the "
 	       "paired one\n");
+	{	/* rekey per download: SCAN_META and its reply rekey their direction */
+		uint8_t h_tx[32], h_rx[32], s_tx[32], s_rx[32];
+		struct msg req = MSG_INIT(SCAN_META), *rep = NULL;
+
+		pthread_mutex_lock(&b.host->mu);
+		memcpy(h_tx, b.host->ch.tx.k, 32);
+		memcpy(h_rx, b.host->ch.rx.k, 32);
+		pthread_mutex_unlock(&b.host->mu);
+		pthread_mutex_lock(&b.station->mu);
+		memcpy(s_tx, b.station->ch.tx.k, 32);
+		memcpy(s_rx, b.station->ch.rx.k, 32);
+		pthread_mutex_unlock(&b.station->mu);
+		assert_memory_equal(h_tx, s_rx, 32);
+		req.u.scan_meta.scan_id = "S1";
+		assert_int_equal(link_call(b.host, &req, MSG_SCAN_META_REPLY, &rep, 3000, &eb), 0);
+		msg_free(rep);
+		assert_int_equal(ping(b.host, 7, &eb), 0);	/* the new keys agree */
+		pthread_mutex_lock(&b.host->mu);
+		pthread_mutex_lock(&b.station->mu);
+		assert_memory_not_equal(h_tx, b.host->ch.tx.k, 32);
+		assert_memory_not_equal(h_rx, b.host->ch.rx.k, 32);
+		assert_memory_not_equal(s_tx, b.station->ch.tx.k, 32);
+		assert_memory_equal(b.host->ch.tx.k, b.station->ch.rx.k, 32);
+		assert_memory_equal(b.station->ch.tx.k, b.host->ch.rx.k, 32);
+		pthread_mutex_unlock(&b.station->mu);
+		pthread_mutex_unlock(&b.host->mu);
+		printf("rekey per download: after SCAN_META both directions' keys changed, both ends "
+		       "agree, and the next call works\n");
+	}
 	assert_int_equal(link_get_peer(b.host, &hp), 0);
 	assert_int_equal(link_get_peer(b.station, &sp), 0);
 	assert_true(hp.paired);
