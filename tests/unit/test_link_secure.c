@@ -207,6 +207,15 @@ static void bed_close(struct bed *b)
 	rmdir(b->dir);
 }
 
+/* The test station counts a request after answering it: wait up to 1 s
+ * for the count to reach `want` (it never exceeds what was delivered). */
+static unsigned requests_seen(struct tstation *ts, unsigned want)
+{
+	for (int i = 0; i < 100 && ts->requests < want; i++)
+		usleep(10000);
+	return ts->requests;
+}
+
 static int ping(struct link *l, uint64_t nonce, struct errbuf *eb)
 {
 	struct msg req = MSG_INIT(PING), *rep = NULL;
@@ -413,10 +422,10 @@ static void tamper_case(enum tamper mode, const char *what)
 	/* a replay follows the genuine record, which was delivered once;
 	 * nothing of the tampered frames is */
 	unsigned genuine = mode == T_REPLAY ? 1 : 0;
-	assert_int_equal(b.ts.requests, genuine);
+	assert_int_equal(requests_seen(&b.ts, genuine + 1), genuine);
 	assert_int_equal(link_wait_connected(b.host, 8000, &eb), 0);
 	assert_int_equal(ping(b.host, 43, &eb), 0);
-	assert_int_equal(b.ts.requests, genuine + 1);
+	assert_int_equal(requests_seen(&b.ts, genuine + 2), genuine + 1);
 	link_get_stats(b.host, &hs);
 	link_get_stats(b.station, &ss);
 	assert_true(hs.sessions >= 2);
