@@ -5,6 +5,9 @@
 # board/board.mk, host/host.mk, tests/tests.mk) that adds its objects,
 # programs, tests, fuzzers and benchmarks to the lists below.
 
+# `make` alone builds `all`: board/arm64.mk, included first, defines rules
+.DEFAULT_GOAL := all
+
 # ARCH=arm64: cross-build the station side into build/arm64 (board/arm64.mk)
 include board/arm64.mk
 BUILDDIR ?= build
