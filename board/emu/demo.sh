@@ -19,6 +19,10 @@ die() { printf 'demo: %s\n' "$*" >&2; exit 1; }
 [ -x "$EMU" ] && [ -x "$FIT" ] || die "build first: make"
 rm -rf "$OUT"
 mkdir -p "$OUT/station"
+# The demo's host user, paired with the emulated station before it starts
+# (scanstation-emu --pair-host), so the session runs encrypted as a paired
+# one does; the user's own ~/.config/scanfit is neither read nor changed.
+export XDG_CONFIG_HOME=$OUT/host-config
 
 emu_pid=
 cleanup() {
@@ -31,7 +35,7 @@ trap cleanup EXIT
 
 say "starting the emulated station (daemon log: $OUT/station/daemon.log)"
 "$EMU" --storage "$OUT/station/store" --workdir "$OUT/station" \
-	--pty-link "$PORT" --daemon-log "$OUT/station/daemon.log" \
+	--pair-host "$XDG_CONFIG_HOME" --pty-link "$PORT" --daemon-log "$OUT/station/daemon.log" \
 	--record "$OUT/station/emulator-record.txt" \
 	--columns-per-rev "$COLUMNS" --height "$ROWS" --width 640 --slit-x 319 \
 	--pixel-pitch-um "$PITCH_UM" --max-speed 60 \
