@@ -50,9 +50,11 @@ else
 	echo "FAIL: metainfo id / launchable or desktop Icon / Exec do not match $id"
 fi
 
-# the files make install puts there: the programs and desktop files, the udev
-# rule (board/install.mk's UDEVRULESDIR) and the landmark model if fetched
-want="bin/scanfit bin/scanfit-gtk share/applications/$id.desktop share/metainfo/$id.metainfo.xml
+# the files make install puts there: the programs, their man pages and
+# desktop files, the udev rule (board/install.mk's UDEVRULESDIR) and the
+# landmark model if fetched
+want="bin/scanfit bin/scanfit-gtk share/man/man1/scanfit.1 share/man/man1/scanfit-gtk.1
+	share/applications/$id.desktop share/metainfo/$id.metainfo.xml
 	share/icons/hicolor/scalable/apps/$id.svg udev/70-scanstation.rules"
 [ -f models/face_landmark.onnx ] && want="$want share/scanfit/models/face_landmark.onnx
 	share/scanfit/models/NOTICE share/scanfit/models/LICENSE.Apache-2.0"
