@@ -320,11 +320,17 @@ static void test_unplug_replug(void **state)
 			break;
 		got += (size_t)r;
 	}
-	assert_int_equal(r, -ENODEV);
 	/* the pull happens after the IN URB that crosses 200000 bytes has
 	 * completed, and one URB carries up to 64 KiB: a loaded machine lets
-	 * the station fill whole URBs, so up to 200000 + 65536 arrive */
-	assert_true(got >= 150000 && got <= 200000 + 65536);
+	 * the station fill whole URBs, so up to 200000 + 65536 arrive. On a
+	 * failure the pump is joined first: q lives in this frame, which a
+	 * failed cmocka assertion leaves (the pump then wrote from a stale
+	 * pointer: memory dumped into the test's output) */
+	if (r != -ENODEV || got < 150000 || got > 200000 + 65536) {
+		pthread_join(thr, NULL);	/* gone: the emulator drains the pipe */
+		fail_msg("cable pulled mid-stream: read ended %zd (want -ENODEV) after %zu bytes "
+			 "(want 150000..265536)", r, got);
+	}
 	assert_int_equal(usb_transport_unplugged(t), 1);
 	printf("checked: cable pulled mid-stream after %zu of %zu bytes (150000..265536) -> -ENODEV\n", got, sizeof(big));
 	assert_int_equal(usb_emu_plug(emu), 0);
