@@ -345,7 +345,8 @@ static void test_freeform_robust_cache(void **state)
 	struct errbuf eb = { "" };
 	struct freeform *f, *g;
 	struct freeform_report rf, rg;
-	uint32_t verts[ANNOT_LANDMARKS], nose = 0;
+	const uint32_t nose = 30;	/* the nose tip's landmark */
+	uint32_t verts[ANNOT_LANDMARKS];
 	double tgt[3 * ANNOT_LANDMARKS], maxd = 0, moved = 0;
 	float *of, *og;
 
@@ -360,8 +361,6 @@ static void test_freeform_robust_cache(void **state)
 		verts[i] = a.landmarks[i];
 		for (int k = 0; k < 3; k++)
 			tgt[3 * i + k] = m.pos[3 * verts[i] + k] + (k == 1 ? 0.1 : 0);
-		if (i == 30)
-			nose = (uint32_t)i;
 	}
 	tgt[3 * nose] += 4.0;	/* the nose tip 40 mm aside: folds when pulled all the way */
 	of = malloc(3 * sizeof(float) * m.nverts);
@@ -381,7 +380,7 @@ static void test_freeform_robust_cache(void **state)
 	}
 	printf("checked: nose tip pulled 40 mm aside among 68 marks: held back; then with a mouth "
 	       "corner 20 mm aside too (%u of %u examined held back), moves up to %.2f mm; the solve "
-	       "with a cached column differs from a fresh one by %.2g mm (< 1e-4)\n", rf.ndown,
+	       "with a cached column differs from a fresh one by %.2g mm (< 1e-4)\n", rg.ndown,
 	       rf.nexamined, moved, maxd);
 	assert_int_equal(rf.nexamined, 2);
 	assert_int_equal(rg.ndown, 2);
